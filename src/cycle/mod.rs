@@ -1,0 +1,325 @@
+//! Drive cycles: speed (and grade) against time, the step convention of the model,
+//! composition (repeat, concatenate), built-in cycles and thesis-like trips.
+//!
+//! A cycle is samples `(t_k, v_k, θ_k)`, k = 0..N. Step k covers `[t_k, t_{k+1}]`
+//! with `dt = t_{k+1} − t_k`, mean speed `v = (v_k + v_{k+1})/2`, acceleration
+//! `a = (v_{k+1} − v_k)/dt` and grade `(θ_k + θ_{k+1})/2`. Distance is `Σ v·dt`
+//! (the trapezoid rule on the samples). Non-uniform `dt` is supported throughout.
+
+mod builtin;
+mod load;
+
+pub use builtin::{builtin, builtin_names, nedc, trip_names, TripSpec, TRIPS};
+pub use load::{load_csv, parse_csv};
+
+use crate::error::CycleError;
+
+/// Largest |grade| (rise over run) accepted: 50 % is steeper than any public road.
+pub const MAX_GRADE: f64 = 0.5;
+
+/// A drive cycle with the distance a causal strategy is told to expect.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveCycle {
+    /// Name used in reports (built-in name or file stem).
+    pub name: String,
+    /// Sample times, strictly increasing [s].
+    pub time_s: Vec<f64>,
+    /// Sample speeds, ≥ 0 [m/s].
+    pub speed_mps: Vec<f64>,
+    /// Road grade per sample as rise over run [-].
+    pub grade: Vec<f64>,
+    /// The trip's estimated distance given to causal strategies [m]. For a single
+    /// cycle it is the true distance; the thesis-like trips carry the thesis's
+    /// (under)estimate.
+    pub estimated_distance_m: f64,
+}
+
+/// Kinematics of one step `[t_k, t_{k+1}]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepKinematics {
+    /// Step length [s].
+    pub dt_s: f64,
+    /// Mean speed over the step [m/s].
+    pub speed_mps: f64,
+    /// Acceleration over the step [m/s²].
+    pub accel_mps2: f64,
+    /// Mean grade over the step, rise over run [-].
+    pub grade: f64,
+}
+
+impl DriveCycle {
+    /// Builds a cycle and checks it: at least two samples, finite values, time
+    /// strictly increasing, speed ≥ 0, |grade| ≤ [`MAX_GRADE`]. The estimated distance
+    /// is set to the true distance.
+    pub fn new(
+        name: impl Into<String>,
+        time_s: Vec<f64>,
+        speed_mps: Vec<f64>,
+        grade: Option<Vec<f64>>,
+    ) -> Result<Self, CycleError> {
+        let name = name.into();
+        let n = time_s.len();
+        let grade = grade.unwrap_or_else(|| vec![0.0; n]);
+        if speed_mps.len() != n || grade.len() != n {
+            return Err(CycleError::Malformed {
+                file: name,
+                line: 0,
+                message: format!(
+                    "time, speed and grade have different lengths ({n}, {}, {})",
+                    speed_mps.len(),
+                    grade.len()
+                ),
+            });
+        }
+        if n < 2 {
+            return Err(CycleError::TooShort {
+                file: name,
+                rows: n,
+            });
+        }
+        // Sample k is reported as "line k + 2": header on line 1, as in a CSV file.
+        for k in 0..n {
+            let line = k as u64 + 2;
+            for (column, value) in [
+                ("time_s", time_s[k]),
+                ("speed_mps", speed_mps[k]),
+                ("grade", grade[k]),
+            ] {
+                if !value.is_finite() {
+                    return Err(CycleError::NotFinite {
+                        file: name,
+                        line,
+                        column: column.into(),
+                        value: value.to_string(),
+                    });
+                }
+            }
+            if speed_mps[k] < 0.0 {
+                return Err(CycleError::NegativeSpeed {
+                    file: name,
+                    line,
+                    value: speed_mps[k],
+                });
+            }
+            if grade[k].abs() > MAX_GRADE {
+                return Err(CycleError::GradeOutOfRange {
+                    file: name,
+                    line,
+                    value: grade[k],
+                });
+            }
+            if k > 0 && time_s[k] <= time_s[k - 1] {
+                return Err(CycleError::TimeNotIncreasing {
+                    file: name,
+                    line,
+                    time_s: time_s[k],
+                    previous_s: time_s[k - 1],
+                });
+            }
+        }
+        let mut cycle = DriveCycle {
+            name,
+            time_s,
+            speed_mps,
+            grade,
+            estimated_distance_m: 0.0,
+        };
+        cycle.estimated_distance_m = cycle.distance_m();
+        Ok(cycle)
+    }
+
+    /// Number of steps N (one less than the number of samples).
+    pub fn steps(&self) -> usize {
+        self.time_s.len() - 1
+    }
+
+    /// Kinematics of step `k` (0 ≤ k < N).
+    pub fn step(&self, k: usize) -> StepKinematics {
+        let dt_s = self.time_s[k + 1] - self.time_s[k];
+        let (v0, v1) = (self.speed_mps[k], self.speed_mps[k + 1]);
+        StepKinematics {
+            dt_s,
+            speed_mps: 0.5 * (v0 + v1),
+            accel_mps2: (v1 - v0) / dt_s,
+            grade: 0.5 * (self.grade[k] + self.grade[k + 1]),
+        }
+    }
+
+    /// Duration `t_N − t_0` [s].
+    pub fn duration_s(&self) -> f64 {
+        self.time_s[self.steps()] - self.time_s[0]
+    }
+
+    /// Distance `Σ v·dt` [m].
+    pub fn distance_m(&self) -> f64 {
+        (0..self.steps())
+            .map(|k| self.step(k))
+            .map(|s| s.speed_mps * s.dt_s)
+            .sum()
+    }
+
+    /// Highest sample speed [m/s].
+    pub fn max_speed_mps(&self) -> f64 {
+        self.speed_mps.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Distance over duration [m/s].
+    pub fn mean_speed_mps(&self) -> f64 {
+        self.distance_m() / self.duration_s()
+    }
+
+    /// Sets the distance a causal strategy is told to expect.
+    pub fn with_estimate_m(mut self, estimated_distance_m: f64) -> Self {
+        self.estimated_distance_m = estimated_distance_m;
+        self
+    }
+
+    /// Sets the name.
+    pub fn with_name(mut self, name: impl Into<String>) -> Self {
+        self.name = name.into();
+        self
+    }
+
+    /// The cycle driven `n` times in a row (n ≥ 1), named `name*n`.
+    pub fn repeat(&self, n: usize) -> Self {
+        let parts = vec![self; n.max(1)];
+        let name = format!("{}*{}", self.name, n.max(1));
+        Self::concat(&parts, name)
+    }
+
+    /// Drives the parts one after another. Where a part starts at the speed the
+    /// previous one ended (all standard cycles start and end at rest), its first
+    /// sample merges with the previous last one; otherwise it follows after its own
+    /// first time step. The estimate is the sum of the parts' estimates.
+    pub fn concat(parts: &[&DriveCycle], name: impl Into<String>) -> Self {
+        let mut time_s: Vec<f64> = Vec::new();
+        let mut speed_mps: Vec<f64> = Vec::new();
+        let mut grade: Vec<f64> = Vec::new();
+        let mut estimate = 0.0;
+        for part in parts {
+            estimate += part.estimated_distance_m;
+            let t0 = part.time_s[0];
+            let (offset, skip) = match (time_s.last(), speed_mps.last()) {
+                (None, _) | (_, None) => (-t0, 0),
+                (Some(&t_end), Some(&v_end)) => {
+                    let same_speed = (part.speed_mps[0] - v_end).abs() <= JOIN_SPEED_TOL_MPS;
+                    if same_speed {
+                        (t_end - t0, 1)
+                    } else {
+                        (t_end - t0 + (part.time_s[1] - t0), 0)
+                    }
+                }
+            };
+            for k in skip..part.time_s.len() {
+                time_s.push(part.time_s[k] + offset);
+                speed_mps.push(part.speed_mps[k]);
+                grade.push(part.grade[k]);
+            }
+        }
+        DriveCycle {
+            name: name.into(),
+            time_s,
+            speed_mps,
+            grade,
+            estimated_distance_m: estimate,
+        }
+    }
+}
+
+/// Two speeds closer than this join without an extra step [m/s].
+const JOIN_SPEED_TOL_MPS: f64 = 1e-9;
+
+/// Resolves a cycle argument: a built-in cycle or trip name, a CSV file path, or a
+/// composition such as `udds+hwfet` or `nedc*8` (parts joined with `+`, each
+/// optionally repeated with `*N`).
+pub fn resolve(spec: &str) -> Result<DriveCycle, CycleError> {
+    let path = std::path::Path::new(spec);
+    if path.is_file() {
+        return load_csv(path);
+    }
+    if let Some(c) = builtin(spec) {
+        return Ok(c);
+    }
+    if spec.contains('+') || spec.contains('*') {
+        let mut parts = Vec::new();
+        for part in spec.split('+') {
+            let (base, times) = match part.split_once('*') {
+                Some((b, n)) => {
+                    let n: usize = n
+                        .trim()
+                        .parse()
+                        .ok()
+                        .filter(|&n| n >= 1)
+                        .ok_or_else(|| unknown(spec))?;
+                    (b.trim(), n)
+                }
+                None => (part.trim(), 1),
+            };
+            let c = resolve(base)?;
+            parts.push(if times > 1 { c.repeat(times) } else { c });
+        }
+        let refs: Vec<&DriveCycle> = parts.iter().collect();
+        return Ok(DriveCycle::concat(&refs, spec));
+    }
+    Err(unknown(spec))
+}
+
+fn unknown(spec: &str) -> CycleError {
+    let mut known: Vec<&str> = builtin_names().to_vec();
+    known.extend(trip_names());
+    CycleError::Unknown {
+        name: spec.to_string(),
+        known: known.join(", "),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri() -> DriveCycle {
+        DriveCycle::new("tri", vec![0.0, 1.0, 3.0], vec![0.0, 2.0, 0.0], None).unwrap()
+    }
+
+    #[test]
+    fn step_convention_with_non_uniform_dt() {
+        let c = tri();
+        let s = c.step(1);
+        assert_eq!(s.dt_s.to_bits(), 2.0f64.to_bits());
+        assert_eq!(s.speed_mps.to_bits(), 1.0f64.to_bits());
+        assert_eq!(s.accel_mps2.to_bits(), (-1.0f64).to_bits());
+        // 1 s at 1 m/s + 2 s at 1 m/s.
+        assert!((c.distance_m() - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn concat_merges_rest_and_repeat_scales() {
+        let c = tri();
+        let r = c.repeat(3);
+        assert_eq!(r.time_s.len(), 3 * 3 - 2);
+        assert!((r.duration_s() - 9.0).abs() < 1e-12);
+        assert!((r.distance_m() - 9.0).abs() < 1e-12);
+        assert!((r.estimated_distance_m - 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn concat_keeps_a_step_between_different_speeds() {
+        let a = DriveCycle::new("a", vec![0.0, 1.0], vec![0.0, 5.0], None).unwrap();
+        let b = DriveCycle::new("b", vec![0.0, 1.0], vec![3.0, 0.0], None).unwrap();
+        let c = DriveCycle::concat(&[&a, &b], "ab");
+        assert_eq!(c.time_s, vec![0.0, 1.0, 2.0, 3.0]);
+        assert_eq!(c.speed_mps, vec![0.0, 5.0, 3.0, 0.0]);
+    }
+
+    #[test]
+    fn composition_spec() {
+        let c = resolve("nedc*2+udds").unwrap();
+        let d = 2.0 * nedc().distance_m() + builtin("udds").unwrap().distance_m();
+        assert!((c.distance_m() - d).abs() < 1e-6);
+        assert!(matches!(resolve("nedc*0"), Err(CycleError::Unknown { .. })));
+        assert!(matches!(
+            resolve("no-such-cycle"),
+            Err(CycleError::Unknown { .. })
+        ));
+    }
+}

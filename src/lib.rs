@@ -1,0 +1,41 @@
+//! # emsbench
+//!
+//! A benchmark suite for the energy management of plug-in hybrid electric vehicles.
+//!
+//! For a drive cycle known in advance the optimal control problem is
+//!
+//! ```text
+//! min_u  Σ_k  ṁ_fuel(u_k, k)·Δt_k + m_start·[engine starts at k]
+//! s.t.   SoC_{k+1} = SoC_k − i(SoC_k, P_batt(u_k, k))·Δt_k / (3600·Q)
+//!        SoC_min ≤ SoC_k ≤ SoC_max,   SoC_0 = SoC_init,   SoC_N ≥ SoC_final
+//!        u_k ∈ U_k  (the step's candidate table: every limit of the powertrain)
+//! ```
+//!
+//! Every strategy and solver reads the same per-step candidate table
+//! ([`model::CandidateTable`]) and the same battery step
+//! ([`vehicle::Battery::step`]), so an optimality gap measures the strategy, not a
+//! modelling difference.
+//!
+//! Modules:
+//! - [`cycle`]: drive cycles, the step convention, composition, built-ins, trips;
+//! - [`vehicle`]: the vehicle file and its components (maps, battery);
+//! - [`model`]: wheel demand, gear schedule, candidate tables;
+//! - [`sim`]: the [`sim::Strategy`] trait, the forward simulator, the metrics;
+//! - [`strategy`]: causal strategies (rule-based CDCS);
+//! - [`error`]: error types.
+//!
+//! ```
+//! use emsbench::{cycle, model::Model, sim, strategy::RuleCdcs, vehicle::Vehicle};
+//! let model = Model::new(Vehicle::builtin());
+//! let nedc = cycle::builtin("nedc").unwrap();
+//! let run = sim::simulate(&model, &nedc, &mut RuleCdcs::default(), &sim::SimOptions::default()).unwrap();
+//! assert!(run.metrics.soc_final < 0.9);
+//! ```
+
+pub mod cycle;
+pub mod error;
+pub mod io;
+pub mod model;
+pub mod sim;
+pub mod strategy;
+pub mod vehicle;

@@ -1,0 +1,601 @@
+//! The one model every strategy and solver shares: wheel demand, the gear
+//! schedule, and the per-step candidate table.
+//!
+//! For each step the model lists every allowed control — engine on/off, the rear
+//! motor's share `u1` of the wheel torque (when braking: the share of the motor's
+//! regeneration limit), the ISG level `u2` — with its fuel and battery terminal
+//! power. None of it depends on SoC: the battery step
+//! ([`crate::vehicle::Battery::step`]) is the only SoC-dependent part, so the table
+//! is built once per step and reused by every solver.
+//!
+//! Power flow of the parallel-through-the-road powertrain:
+//! ```text
+//! fuel → engine ─┬─ clutch ─ gearbox ─ final drive → front wheels
+//!        ISG ── belt                      rear motor ─ gear → rear wheels
+//! battery ── ISG, rear motor, auxiliaries
+//! ```
+//! Definitions chosen here (where the thesis's is awkward; see the README):
+//! `u2` is the ISG torque as a share of its limit at the current speed, not of the
+//! crankshaft torque, so the ISG can charge when the front axle carries no torque
+//! (at rest, in electric drive). Below idle speed in first gear the clutch slips
+//! and the engine runs at idle speed; the slip loss is booked.
+
+mod demand;
+
+pub use demand::{Demand, Mode};
+
+use rayon::prelude::*;
+
+use crate::cycle::DriveCycle;
+use crate::error::CannotFollow;
+use crate::vehicle::table::Table1;
+use crate::vehicle::Vehicle;
+
+/// Engine torque below zero by at most this is rounding and is taken as zero [Nm].
+const TORQUE_TOL_NM: f64 = 1e-9;
+
+/// A control: which candidate of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Control {
+    /// Engine running.
+    pub engine_on: bool,
+    /// Rear share of positive wheel torque; when braking, share of the motor's
+    /// regeneration limit (1 = all it can, 0 = friction brakes only).
+    pub u1: f64,
+    /// ISG torque as a share of its limit (< 0 charges).
+    pub u2: f64,
+    /// Index of `u1` in its level list.
+    pub i1: u16,
+    /// Index of `u2` in the ISG level list.
+    pub i2: u16,
+}
+
+/// Every power flow of one candidate over one step, for trajectories, plots and
+/// the energy balance.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OperatingPoint {
+    /// Engine running.
+    pub engine_on: bool,
+    /// Gear, 1-based.
+    pub gear: usize,
+    /// `u1` (see [`Control`]).
+    pub u1: f64,
+    /// `u2` (see [`Control`]).
+    pub u2: f64,
+    /// Engine speed [rad/s] (0 when off).
+    pub engine_radps: f64,
+    /// Engine brake torque [Nm].
+    pub engine_torque_nm: f64,
+    /// Fuel rate [g/s].
+    pub fuel_gps: f64,
+    /// Fuel power `ṁ·Q_lhv` [W].
+    pub fuel_w: f64,
+    /// Clutch slip loss [W].
+    pub clutch_loss_w: f64,
+    /// Gearbox and final-drive loss [W].
+    pub driveline_loss_w: f64,
+    /// Power at the front wheels [W].
+    pub front_wheel_w: f64,
+    /// ISG speed [rad/s].
+    pub isg_radps: f64,
+    /// ISG shaft torque [Nm] (> 0 assists).
+    pub isg_torque_nm: f64,
+    /// ISG electrical power [W].
+    pub isg_el_w: f64,
+    /// ISG loss [W].
+    pub isg_loss_w: f64,
+    /// Belt loss [W].
+    pub belt_loss_w: f64,
+    /// Motor speed [rad/s].
+    pub em_radps: f64,
+    /// Motor torque [Nm] (> 0 drives).
+    pub em_torque_nm: f64,
+    /// Motor electrical power [W].
+    pub em_el_w: f64,
+    /// Motor loss [W].
+    pub em_loss_w: f64,
+    /// Motor-gear loss [W].
+    pub em_gear_loss_w: f64,
+    /// Power at the rear wheels [W].
+    pub rear_wheel_w: f64,
+    /// Power dissipated by the friction brakes [W] (≥ 0).
+    pub friction_brake_w: f64,
+    /// Auxiliary load [W].
+    pub aux_w: f64,
+    /// Battery terminal power [W] (> 0 discharges).
+    pub battery_w: f64,
+}
+
+/// The rear axle at one `u1` level.
+#[derive(Debug, Clone, Copy)]
+struct RearLevel {
+    u1: f64,
+    em_torque_nm: f64,
+    em_el_w: f64,
+    em_loss_w: f64,
+    em_gear_loss_w: f64,
+    rear_wheel_w: f64,
+    friction_brake_w: f64,
+    /// Torque the front axle must put on the gearbox input [Nm].
+    crank_torque_nm: f64,
+}
+
+/// The ISG at one `u2` level (engine running).
+#[derive(Debug, Clone, Copy)]
+struct IsgLevel {
+    u2: f64,
+    torque_nm: f64,
+    el_w: f64,
+    loss_w: f64,
+    belt_loss_w: f64,
+    /// ISG torque as seen on the crankshaft [Nm].
+    crank_torque_nm: f64,
+}
+
+/// Everything about a step that does not depend on the control.
+#[derive(Debug, Clone)]
+pub struct PreparedStep {
+    /// Wheel demand.
+    pub demand: Demand,
+    /// Standstill, traction or braking.
+    pub mode: Mode,
+    /// Gear, 0-based.
+    pub gear: usize,
+    /// Gearbox input speed in this gear [rad/s].
+    pub crank_radps: f64,
+    /// Engine speed when running: `max(crank, idle)` [rad/s].
+    pub engine_radps: f64,
+    engine_ok: bool,
+    full_load_nm: f64,
+    fuel_row: Table1,
+    em_radps: f64,
+    isg_radps: f64,
+    rear: Vec<Option<RearLevel>>,
+    isg: Vec<Option<IsgLevel>>,
+    aux_w: f64,
+    lhv_j_per_g: f64,
+    driveline_eff: f64,
+    em_max_radps: f64,
+    em_torque_limit_nm: f64,
+    em_ratio: f64,
+    em_eff: f64,
+}
+
+/// The candidates of one step: parallel arrays, one entry per allowed control.
+#[derive(Debug, Clone)]
+pub struct CandidateTable {
+    /// The step's control-independent data.
+    pub step: PreparedStep,
+    /// Fuel over the step [g] (without start fuel, which depends on the state).
+    pub fuel_g: Vec<f64>,
+    /// Battery terminal power [W].
+    pub power_w: Vec<f64>,
+    /// Engine running.
+    pub engine_on: Vec<bool>,
+    /// The controls.
+    pub controls: Vec<Control>,
+}
+
+impl CandidateTable {
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.controls.len()
+    }
+
+    /// Whether there are none (never for a table returned by the model).
+    pub fn is_empty(&self) -> bool {
+        self.controls.is_empty()
+    }
+
+    /// Step length [s].
+    pub fn dt_s(&self) -> f64 {
+        self.step.demand.dt_s
+    }
+
+    /// Full operating point of candidate `i`.
+    pub fn operating_point(&self, i: usize) -> OperatingPoint {
+        let c = self.controls[i];
+        self.step
+            .combine(c.engine_on, c.i1 as usize, c.i2 as usize)
+            .expect("candidates in the table are feasible")
+    }
+
+    /// Index of the candidate with these level indices, if it is allowed.
+    pub fn find(&self, engine_on: bool, i1: usize, i2: usize) -> Option<usize> {
+        self.controls
+            .iter()
+            .position(|c| c.engine_on == engine_on && c.i1 as usize == i1 && c.i2 as usize == i2)
+    }
+}
+
+impl PreparedStep {
+    /// Combines the rear level `i1` and ISG level `i2` with the engine state, or
+    /// `None` when a limit is violated.
+    pub fn combine(&self, engine_on: bool, i1: usize, i2: usize) -> Option<OperatingPoint> {
+        let rear = self.rear.get(i1).copied().flatten()?;
+        let mut op = OperatingPoint {
+            engine_on,
+            gear: self.gear + 1,
+            u1: rear.u1,
+            em_radps: if rear.em_torque_nm == 0.0 {
+                0.0
+            } else {
+                self.em_radps
+            },
+            em_torque_nm: rear.em_torque_nm,
+            em_el_w: rear.em_el_w,
+            em_loss_w: rear.em_loss_w,
+            em_gear_loss_w: rear.em_gear_loss_w,
+            rear_wheel_w: rear.rear_wheel_w,
+            friction_brake_w: rear.friction_brake_w,
+            aux_w: self.aux_w,
+            ..OperatingPoint::default()
+        };
+        if !engine_on {
+            // Engine off: the front axle carries nothing and the ISG is idle.
+            if rear.crank_torque_nm > 0.0 || i2 != self.isg.len() / 2 {
+                return None;
+            }
+            op.battery_w = rear.em_el_w + self.aux_w;
+            return Some(op);
+        }
+        if !self.engine_ok {
+            return None;
+        }
+        let isg = self.isg.get(i2).copied().flatten()?;
+        let mut t_ice = rear.crank_torque_nm - isg.crank_torque_nm;
+        if t_ice < 0.0 {
+            if t_ice < -TORQUE_TOL_NM {
+                return None;
+            }
+            t_ice = 0.0;
+        }
+        if t_ice > self.full_load_nm {
+            return None;
+        }
+        let fuel_gps = self.fuel_row.eval(t_ice);
+        let clutch_w = rear.crank_torque_nm * self.crank_radps;
+        op.u2 = isg.u2;
+        op.engine_radps = self.engine_radps;
+        op.engine_torque_nm = t_ice;
+        op.fuel_gps = fuel_gps;
+        op.fuel_w = fuel_gps * self.lhv_j_per_g;
+        op.clutch_loss_w = rear.crank_torque_nm * (self.engine_radps - self.crank_radps);
+        op.front_wheel_w = clutch_w - self.driveline_loss(rear.crank_torque_nm);
+        op.driveline_loss_w = self.driveline_loss(rear.crank_torque_nm);
+        op.isg_radps = self.isg_radps;
+        op.isg_torque_nm = isg.torque_nm;
+        op.isg_el_w = isg.el_w;
+        op.isg_loss_w = isg.loss_w;
+        op.belt_loss_w = isg.belt_loss_w;
+        op.battery_w = rear.em_el_w + isg.el_w + self.aux_w;
+        Some(op)
+    }
+
+    fn driveline_loss(&self, crank_torque_nm: f64) -> f64 {
+        // Traction only: the front axle never brakes in this model.
+        crank_torque_nm * self.crank_radps * (1.0 - self.driveline_eff)
+    }
+
+    /// Largest wheel power the powertrain can give in this step [W]: engine at full
+    /// load with full ISG assist plus the motor at its limit.
+    pub fn available_wheel_w(&self) -> f64 {
+        let w = self.demand.wheel_radps;
+        let front = if self.engine_ok {
+            let assist = self
+                .isg
+                .last()
+                .copied()
+                .flatten()
+                .map_or(0.0, |l| l.crank_torque_nm.max(0.0));
+            (self.full_load_nm + assist) * self.crank_radps * self.driveline_eff
+        } else {
+            0.0
+        };
+        let rear = if self.em_radps <= self.em_max_radps {
+            self.em_torque_limit_nm * self.em_ratio * self.em_eff * w
+        } else {
+            0.0
+        };
+        front + rear
+    }
+}
+
+/// The model: a vehicle and its control discretisation.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The vehicle.
+    pub vehicle: Vehicle,
+    /// `u1` levels, 0 to 1.
+    pub u1_levels: Vec<f64>,
+    /// `u2` levels, −1 to 1 (odd count, 0 in the middle).
+    pub u2_levels: Vec<f64>,
+    /// Regeneration levels when braking, 1 (motor limit) down to 0 (friction only).
+    pub regen_levels: Vec<f64>,
+}
+
+fn levels(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if n == 1 {
+        return vec![0.5 * (lo + hi)];
+    }
+    (0..n)
+        .map(|k| {
+            if k + 1 == n {
+                hi
+            } else {
+                lo + (hi - lo) * k as f64 / (n - 1) as f64
+            }
+        })
+        .collect()
+}
+
+impl Model {
+    /// The model of a vehicle with its own control grid.
+    pub fn new(vehicle: Vehicle) -> Self {
+        let c = &vehicle.control;
+        let n1 = (1.0 / c.u1_step).round() as usize + 1;
+        let u1_levels = levels(0.0, 1.0, n1);
+        let u2_levels = levels(-1.0, 1.0, c.isg_levels);
+        let regen_levels = levels(1.0, 0.0, c.regen_levels);
+        Model {
+            vehicle,
+            u1_levels,
+            u2_levels,
+            regen_levels,
+        }
+    }
+
+    /// The gear of the shared shift schedule (0-based) for wheel speed `w` [rad/s]
+    /// and wheel power `p` [W]: the highest gear whose engine speed reaches the
+    /// load-dependent shift speed, then down while the engine alone could not give
+    /// the wheel torque and the lower gear does not over-speed it.
+    pub fn gear(&self, wheel_radps: f64, wheel_torque_nm: f64) -> usize {
+        let g = &self.vehicle.gearbox;
+        let e = &self.vehicle.engine;
+        if wheel_radps <= 0.0 {
+            return 0;
+        }
+        let p = (wheel_torque_nm * wheel_radps).max(0.0);
+        let share = (p / g.shift_power_ref_w).min(1.0);
+        let n_min = g.shift_low_radps + (g.shift_high_radps - g.shift_low_radps) * share;
+        let speed = |gear: usize| wheel_radps * g.ratios[gear] * g.final_drive;
+        let mut gear = (0..g.ratios.len())
+            .rev()
+            .find(|&k| speed(k) >= n_min && speed(k) <= e.max_radps)
+            .unwrap_or(0);
+        while gear > 0 && speed(gear - 1) <= e.max_radps {
+            let crank_t = wheel_torque_nm / (g.ratios[gear] * g.final_drive * g.efficiency);
+            if crank_t <= e.full_load.eval(speed(gear).max(e.idle_radps)) {
+                break;
+            }
+            gear -= 1;
+        }
+        gear
+    }
+
+    /// Prepares step `k` of a cycle.
+    pub fn prepare(&self, cycle: &DriveCycle, k: usize) -> PreparedStep {
+        self.prepare_demand(Demand::new(&self.vehicle.chassis, &cycle.step(k)))
+    }
+
+    /// Prepares a step from its demand.
+    pub fn prepare_demand(&self, demand: Demand) -> PreparedStep {
+        let v = &self.vehicle;
+        let mode = demand.mode();
+        let w = demand.wheel_radps;
+        let t_whl = demand.wheel_torque_nm;
+        let gear = self.gear(w, t_whl);
+        let ratio = v.gearbox.ratios[gear] * v.gearbox.final_drive;
+        let crank_radps = w * ratio;
+        let engine_radps = crank_radps.max(v.engine.idle_radps);
+        let engine_ok = engine_radps <= v.engine.max_radps;
+        let full_load_nm = v.engine.full_load.eval(engine_radps);
+        let fuel_row = v.engine.fuel_gps.row_at(engine_radps);
+        let em = &v.motor;
+        let em_radps = w * em.ratio;
+        let em_ok = em_radps <= em.max_radps;
+        let em_limit = em.torque_limit(em_radps);
+        let eta_d = v.gearbox.efficiency;
+
+        let rear_level = |u1: f64, t_rear: f64, t_front: f64| -> Option<RearLevel> {
+            // t_rear: wheel torque on the rear axle; t_front: on the front axle.
+            let crank_torque_nm = if t_front > 0.0 {
+                t_front / (ratio * eta_d)
+            } else {
+                0.0
+            };
+            if t_rear == 0.0 {
+                let friction = if t_front < 0.0 { -t_front * w } else { 0.0 };
+                return Some(RearLevel {
+                    u1,
+                    em_torque_nm: 0.0,
+                    em_el_w: 0.0,
+                    em_loss_w: 0.0,
+                    em_gear_loss_w: 0.0,
+                    rear_wheel_w: 0.0,
+                    friction_brake_w: friction,
+                    crank_torque_nm,
+                });
+            }
+            if !em_ok {
+                return None;
+            }
+            let em_t = if t_rear > 0.0 {
+                t_rear / (em.ratio * em.efficiency)
+            } else {
+                t_rear * em.efficiency / em.ratio
+            };
+            if em_t.abs() > em_limit * (1.0 + 1e-12) {
+                return None;
+            }
+            let el = em.electrical_w(em_radps, em_t);
+            let mech = em_t * em_radps;
+            let wheel = t_rear * w;
+            Some(RearLevel {
+                u1,
+                em_torque_nm: em_t,
+                em_el_w: el,
+                em_loss_w: el - mech,
+                em_gear_loss_w: (mech - wheel).abs(),
+                rear_wheel_w: wheel,
+                friction_brake_w: if t_front < 0.0 { -t_front * w } else { 0.0 },
+                crank_torque_nm,
+            })
+        };
+        let rear: Vec<Option<RearLevel>> = match mode {
+            Mode::Standstill => vec![rear_level(1.0, 0.0, 0.0)],
+            Mode::Traction => self
+                .u1_levels
+                .iter()
+                .map(|&u1| rear_level(u1, u1 * t_whl, (1.0 - u1) * t_whl))
+                .collect(),
+            Mode::Braking => {
+                // The motor's regeneration limit seen at the wheels (≤ 0).
+                let t_min = if em_ok {
+                    -em_limit * em.ratio / em.efficiency
+                } else {
+                    0.0
+                };
+                let t_regen_max = t_whl.max(t_min);
+                let mut seen: Vec<f64> = Vec::new();
+                self.regen_levels
+                    .iter()
+                    .map(|&r| {
+                        let t_rear = r * t_regen_max;
+                        // Duplicate torques (no regeneration possible) are listed once.
+                        if seen.iter().any(|&s| s.to_bits() == t_rear.to_bits()) {
+                            return None;
+                        }
+                        seen.push(t_rear);
+                        rear_level(r, t_rear, t_whl - t_rear)
+                    })
+                    .collect()
+            }
+        };
+
+        let isg_m = &v.isg;
+        let isg_radps = engine_radps * isg_m.ratio;
+        let isg_ok = isg_radps <= isg_m.max_radps;
+        let isg_limit = isg_m.torque_limit(isg_radps);
+        let isg: Vec<Option<IsgLevel>> = self
+            .u2_levels
+            .iter()
+            .map(|&u2| {
+                if u2 != 0.0 && !isg_ok {
+                    return None;
+                }
+                let t = u2 * isg_limit;
+                let shaft_w = t * isg_radps;
+                let (crank_torque_nm, belt_loss_w) = if t >= 0.0 {
+                    (
+                        t * isg_m.ratio * isg_m.efficiency,
+                        shaft_w * (1.0 - isg_m.efficiency),
+                    )
+                } else {
+                    (
+                        t * isg_m.ratio / isg_m.efficiency,
+                        -shaft_w * (1.0 / isg_m.efficiency - 1.0),
+                    )
+                };
+                let el_w = isg_m.electrical_w(isg_radps, t);
+                Some(IsgLevel {
+                    u2,
+                    torque_nm: t,
+                    el_w,
+                    loss_w: el_w - shaft_w,
+                    belt_loss_w,
+                    crank_torque_nm,
+                })
+            })
+            .collect();
+
+        PreparedStep {
+            demand,
+            mode,
+            gear,
+            crank_radps,
+            engine_radps,
+            engine_ok,
+            full_load_nm,
+            fuel_row,
+            em_radps,
+            isg_radps: if isg_ok { isg_radps } else { 0.0 },
+            rear,
+            isg,
+            aux_w: v.battery.aux_power_w,
+            lhv_j_per_g: v.engine.lhv_j_per_g,
+            driveline_eff: eta_d,
+            em_max_radps: em.max_radps,
+            em_torque_limit_nm: em_limit,
+            em_ratio: em.ratio,
+            em_eff: em.efficiency,
+        }
+    }
+
+    /// The candidate table of a prepared step: first the engine-off candidates,
+    /// then the engine-on ones, each in level order. Fails when no control meets
+    /// the demand, with the shortfall.
+    pub fn candidates(
+        &self,
+        step: PreparedStep,
+        k: usize,
+        time_s: f64,
+    ) -> Result<CandidateTable, CannotFollow> {
+        let n1 = step.rear.len();
+        let n2 = step.isg.len();
+        let mut table = CandidateTable {
+            fuel_g: Vec::with_capacity(n1 * n2 + n1),
+            power_w: Vec::with_capacity(n1 * n2 + n1),
+            engine_on: Vec::with_capacity(n1 * n2 + n1),
+            controls: Vec::with_capacity(n1 * n2 + n1),
+            step,
+        };
+        let dt = table.step.demand.dt_s;
+        for engine_on in [false, true] {
+            for i1 in 0..n1 {
+                let i2_range = if engine_on { 0..n2 } else { n2 / 2..n2 / 2 + 1 };
+                for i2 in i2_range {
+                    if let Some(op) = table.step.combine(engine_on, i1, i2) {
+                        table.fuel_g.push(op.fuel_gps * dt);
+                        table.power_w.push(op.battery_w);
+                        table.engine_on.push(engine_on);
+                        table.controls.push(Control {
+                            engine_on,
+                            u1: op.u1,
+                            u2: op.u2,
+                            i1: i1 as u16,
+                            i2: i2 as u16,
+                        });
+                    }
+                }
+            }
+        }
+        if table.is_empty() {
+            let d = &table.step.demand;
+            let available = table.step.available_wheel_w();
+            return Err(CannotFollow {
+                step: k,
+                time_s,
+                speed_kmh: d.speed_mps * 3.6,
+                demand_kw: d.wheel_power_w / 1e3,
+                available_kw: available / 1e3,
+                shortfall_kw: (d.wheel_power_w - available) / 1e3,
+            });
+        }
+        Ok(table)
+    }
+
+    /// Candidate table of step `k` of a cycle.
+    pub fn step_table(&self, cycle: &DriveCycle, k: usize) -> Result<CandidateTable, CannotFollow> {
+        self.candidates(self.prepare(cycle, k), k, cycle.time_s[k])
+    }
+
+    /// Candidate tables of every step, built in parallel; the first step that
+    /// cannot be followed is reported.
+    pub fn tables(&self, cycle: &DriveCycle) -> Result<Vec<CandidateTable>, CannotFollow> {
+        (0..cycle.steps())
+            .into_par_iter()
+            .map(|k| self.step_table(cycle, k))
+            .collect()
+    }
+}

@@ -1,0 +1,450 @@
+//! The forward simulator: a causal [`Strategy`] picks one candidate per step, the
+//! battery step advances the SoC, and the trajectory and metrics are recorded.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::cycle::DriveCycle;
+use crate::error::SimError;
+use crate::model::{CandidateTable, Model, OperatingPoint};
+use crate::vehicle::{BatteryLimit, BatteryStep};
+
+/// What a strategy knows about the trip before it starts (nothing of the future
+/// speed profile).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TripInfo {
+    /// Estimated trip distance [m] (the thesis's `D_tot`).
+    pub estimated_distance_m: f64,
+    /// SoC at the start.
+    pub soc_init: f64,
+    /// SoC the trip must end at or above.
+    pub soc_final: f64,
+}
+
+/// What a strategy sees at step k: the present only.
+#[derive(Debug, Clone, Copy)]
+pub struct StepContext<'a> {
+    /// Step index.
+    pub k: usize,
+    /// Time at the step's start [s].
+    pub time_s: f64,
+    /// Distance driven so far [m].
+    pub distance_m: f64,
+    /// SoC at the step's start.
+    pub soc: f64,
+    /// Whether the engine ran in the previous step.
+    pub engine_on: bool,
+    /// How long the engine has been running without a stop [s] (0 when off).
+    pub engine_on_for_s: f64,
+    /// The step's candidates (demand, gear and controls inside).
+    pub table: &'a CandidateTable,
+    /// The model, for its battery and vehicle parameters.
+    pub model: &'a Model,
+    /// Trip information.
+    pub trip: &'a TripInfo,
+}
+
+impl StepContext<'_> {
+    /// Battery step of candidate `i` from the current SoC.
+    pub fn battery(&self, i: usize) -> Result<BatteryStep, BatteryLimit> {
+        self.model
+            .vehicle
+            .battery
+            .step(self.soc, self.table.power_w[i], self.table.dt_s())
+    }
+
+    /// Fuel of candidate `i` over the step including the start fuel it would cost
+    /// from the current engine state [g].
+    pub fn fuel_with_start_g(&self, i: usize) -> f64 {
+        let start = self.table.engine_on[i] && !self.engine_on;
+        self.table.fuel_g[i]
+            + if start {
+                self.model.vehicle.engine.start_fuel_g
+            } else {
+                0.0
+            }
+    }
+
+    /// Mean speed of the step [m/s].
+    pub fn speed_mps(&self) -> f64 {
+        self.table.step.demand.speed_mps
+    }
+}
+
+/// A causal energy-management strategy.
+pub trait Strategy: Send {
+    /// Name used in reports and on the command line.
+    fn name(&self) -> &str;
+    /// Called once before the first step.
+    fn reset(&mut self, trip: &TripInfo);
+    /// The candidate to apply at this step, or `None` when no candidate keeps the
+    /// battery within its limits.
+    fn decide(&mut self, ctx: &StepContext) -> Option<usize>;
+    /// The equivalence factor `s` the strategy used at its last decision, if it
+    /// has one (ECMS); recorded in the trajectory.
+    fn equivalence_factor(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// The battery-feasible candidate with the least fuel (start fuel included);
+/// ties broken by less battery power, then by index. A fallback for strategies
+/// whose preferred candidate is not available.
+pub fn least_fuel_feasible(ctx: &StepContext) -> Option<usize> {
+    (0..ctx.table.len())
+        .filter(|&i| ctx.battery(i).is_ok())
+        .min_by(|&a, &b| {
+            ctx.fuel_with_start_g(a)
+                .total_cmp(&ctx.fuel_with_start_g(b))
+                .then(ctx.table.power_w[a].total_cmp(&ctx.table.power_w[b]))
+        })
+}
+
+/// Settings of a simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Equivalence factor for the final-SoC fuel correction of strategies that have
+    /// none of their own. Default 2.3: the thesis's charge-sustaining value, until
+    /// the equivalence-factor sweep supplies this model's own.
+    pub s_correction: f64,
+    /// Overrides the cycle's estimated distance [m].
+    pub estimated_distance_m: Option<f64>,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            s_correction: 2.3,
+            estimated_distance_m: None,
+        }
+    }
+}
+
+/// One sample of a trajectory: the state at `t_k` and what was applied over step
+/// k (the last sample has no step: its step quantities are zero).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time [s].
+    pub time_s: f64,
+    /// Distance driven [m].
+    pub distance_m: f64,
+    /// Sample speed [m/s].
+    pub speed_mps: f64,
+    /// SoC at `t_k`.
+    pub soc: f64,
+    /// Battery current over the step [A].
+    pub current_a: f64,
+    /// Fuel rate over the step [g/s].
+    pub fuel_gps: f64,
+    /// Engine running over the step.
+    pub engine_on: bool,
+    /// Gear, 1-based.
+    pub gear: usize,
+    /// Battery terminal power [W].
+    pub battery_w: f64,
+    /// Battery internal loss [W].
+    pub battery_loss_w: f64,
+    /// The strategy's equivalence factor, if any.
+    pub s: Option<f64>,
+    /// Index of the applied candidate.
+    pub candidate: usize,
+}
+
+/// A recorded run.
+#[derive(Debug, Clone)]
+pub struct Trajectory {
+    /// Samples 0..=N.
+    pub samples: Vec<Sample>,
+    /// Operating point of each step 0..N.
+    pub points: Vec<OperatingPoint>,
+    /// Battery step of each step 0..N.
+    pub battery: Vec<BatteryStep>,
+    /// Whether the engine started at step k (start fuel charged).
+    pub starts: Vec<bool>,
+}
+
+/// The metrics of SPEC §3.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Cycle name.
+    pub cycle: String,
+    /// Strategy name.
+    pub strategy: String,
+    /// Distance [km].
+    pub distance_km: f64,
+    /// Duration [s].
+    pub duration_s: f64,
+    /// Fuel including start fuel [g].
+    pub fuel_g: f64,
+    /// Fuel [L/100 km].
+    pub fuel_l_per_100km: f64,
+    /// Fuel corrected for ending below the SoC target [g] (see [`corrected_fuel_g`]).
+    pub fuel_corrected_g: f64,
+    /// Equivalence factor used for the correction.
+    pub s_correction: f64,
+    /// SoC at the end.
+    pub soc_final: f64,
+    /// The SoC target.
+    pub soc_target: f64,
+    /// `∫ R·i² dt` [kJ].
+    pub battery_loss_kj: f64,
+    /// `∫ |i| dt / 3600` [Ah].
+    pub ah_throughput: f64,
+    /// Engine starts.
+    pub engine_starts: usize,
+    /// Share of the distance driven with the engine off.
+    pub ev_share: f64,
+    /// Distance at which SoC first reached the target [km], if it did.
+    pub charge_depleting_km: Option<f64>,
+    /// Wall time of the simulation [s].
+    pub runtime_s: f64,
+}
+
+/// Fuel corrected for the final SoC (thesis eq. 6.6, one-sided):
+/// `m_corr = m − s̄ · min(ΔSoC, 0) · 3600·Q·V_end / Q_lhv`, `ΔSoC = SoC_N − SoC_target`.
+///
+/// Ending below the target means battery energy was borrowed and must be paid back
+/// in fuel at the equivalence factor. Ending above it earns no credit: in the
+/// benchmark's problem (least fuel with `SoC_N ≥ SoC_final`) leftover charge has no
+/// value, which is exactly what the DP minimises, so `DP ≤ strategy` stays a sound
+/// invariant. (The thesis's symmetric form would credit a trip shorter than the
+/// electric range with kilograms of fuel it never burnt.)
+pub fn corrected_fuel_g(
+    fuel_g: f64,
+    soc_end: f64,
+    soc_target: f64,
+    s: f64,
+    capacity_ah: f64,
+    v_end: f64,
+    lhv_j_per_g: f64,
+) -> f64 {
+    let d_soc = (soc_end - soc_target).min(0.0);
+    fuel_g - s * d_soc * 3600.0 * capacity_ah * v_end / lhv_j_per_g
+}
+
+/// A finished simulation.
+#[derive(Debug, Clone)]
+pub struct SimResult {
+    /// Trajectory.
+    pub trajectory: Trajectory,
+    /// Metrics.
+    pub metrics: Metrics,
+}
+
+/// Runs a strategy over a cycle on the model.
+pub fn simulate(
+    model: &Model,
+    cycle: &DriveCycle,
+    strategy: &mut dyn Strategy,
+    opts: &SimOptions,
+) -> Result<SimResult, SimError> {
+    let started = Instant::now();
+    let tables = model.tables(cycle)?;
+    simulate_tables(model, cycle, &tables, strategy, opts, started)
+}
+
+/// Runs a strategy on tables built beforehand (so several strategies can share
+/// them); `started` is when the caller began, for the runtime.
+pub fn simulate_tables(
+    model: &Model,
+    cycle: &DriveCycle,
+    tables: &[CandidateTable],
+    strategy: &mut dyn Strategy,
+    opts: &SimOptions,
+    started: Instant,
+) -> Result<SimResult, SimError> {
+    let v = &model.vehicle;
+    let trip = TripInfo {
+        estimated_distance_m: opts
+            .estimated_distance_m
+            .unwrap_or(cycle.estimated_distance_m),
+        soc_init: v.config.battery.soc_init,
+        soc_final: v.config.battery.soc_final,
+    };
+    strategy.reset(&trip);
+    let n = cycle.steps();
+    let mut samples = Vec::with_capacity(n + 1);
+    let mut points = Vec::with_capacity(n);
+    let mut battery = Vec::with_capacity(n);
+    let mut starts = Vec::with_capacity(n);
+    let (mut soc, mut engine_on, mut on_for, mut distance) = (trip.soc_init, false, 0.0, 0.0);
+    let mut s_sum = 0.0;
+    let mut s_count = 0usize;
+    let mut depleted_at = None;
+    for (k, table) in tables.iter().enumerate() {
+        let ctx = StepContext {
+            k,
+            time_s: cycle.time_s[k],
+            distance_m: distance,
+            soc,
+            engine_on,
+            engine_on_for_s: on_for,
+            table,
+            model,
+            trip: &trip,
+        };
+        let i = strategy
+            .decide(&ctx)
+            .ok_or_else(|| SimError::BatteryInfeasible {
+                step: k,
+                time_s: cycle.time_s[k],
+                soc,
+                reason: battery_reason(&ctx),
+            })?;
+        let step = ctx
+            .battery(i)
+            .map_err(|limit| SimError::StrategyChoseInfeasible {
+                step: k,
+                time_s: cycle.time_s[k],
+                strategy: strategy.name().to_string(),
+                candidate: i,
+                soc,
+                reason: limit.to_string(),
+            })?;
+        let op = table.operating_point(i);
+        let s = strategy.equivalence_factor();
+        if let Some(s) = s {
+            s_sum += s;
+            s_count += 1;
+        }
+        starts.push(op.engine_on && !engine_on);
+        samples.push(Sample {
+            time_s: cycle.time_s[k],
+            distance_m: distance,
+            speed_mps: cycle.speed_mps[k],
+            soc,
+            current_a: step.current_a,
+            fuel_gps: op.fuel_gps,
+            engine_on: op.engine_on,
+            gear: op.gear,
+            battery_w: table.power_w[i],
+            battery_loss_w: step.loss_w,
+            s,
+            candidate: i,
+        });
+        let dt = table.dt_s();
+        on_for = if op.engine_on { on_for + dt } else { 0.0 };
+        engine_on = op.engine_on;
+        distance += table.step.demand.speed_mps * dt;
+        soc = step.soc_next;
+        if depleted_at.is_none() && soc <= trip.soc_final {
+            depleted_at = Some(distance);
+        }
+        points.push(op);
+        battery.push(step);
+    }
+    samples.push(Sample {
+        time_s: cycle.time_s[n],
+        distance_m: distance,
+        speed_mps: cycle.speed_mps[n],
+        soc,
+        current_a: 0.0,
+        fuel_gps: 0.0,
+        engine_on,
+        gear: points.last().map_or(1, |p| p.gear),
+        battery_w: 0.0,
+        battery_loss_w: 0.0,
+        s: None,
+        candidate: 0,
+    });
+    let trajectory = Trajectory {
+        samples,
+        points,
+        battery,
+        starts,
+    };
+    let s_bar = if s_count > 0 {
+        s_sum / s_count as f64
+    } else {
+        opts.s_correction
+    };
+    let metrics = metrics(
+        model,
+        cycle,
+        strategy.name(),
+        &trajectory,
+        s_bar,
+        depleted_at,
+        started.elapsed().as_secs_f64(),
+    );
+    Ok(SimResult {
+        trajectory,
+        metrics,
+    })
+}
+
+fn battery_reason(ctx: &StepContext) -> String {
+    // The limit met by the candidate that comes closest: the least-power one.
+    let i =
+        (0..ctx.table.len()).min_by(|&a, &b| ctx.table.power_w[a].total_cmp(&ctx.table.power_w[b]));
+    match i.map(|i| ctx.battery(i)) {
+        Some(Err(limit)) => format!("even the least-discharging control: {limit}"),
+        _ => "no candidate".to_string(),
+    }
+}
+
+/// Metrics of a trajectory.
+pub fn metrics(
+    model: &Model,
+    cycle: &DriveCycle,
+    strategy: &str,
+    t: &Trajectory,
+    s_correction: f64,
+    charge_depleting_m: Option<f64>,
+    runtime_s: f64,
+) -> Metrics {
+    let v = &model.vehicle;
+    let e = &v.engine;
+    let mut fuel_g = 0.0;
+    let mut loss_j = 0.0;
+    let mut ah = 0.0;
+    let mut ev_m = 0.0;
+    for (k, (p, b)) in t.points.iter().zip(&t.battery).enumerate() {
+        let dt = cycle.time_s[k + 1] - cycle.time_s[k];
+        fuel_g += p.fuel_gps * dt + if t.starts[k] { e.start_fuel_g } else { 0.0 };
+        loss_j += b.loss_w * dt;
+        ah += b.current_a.abs() * dt / 3600.0;
+        if !p.engine_on {
+            ev_m += 0.5 * (cycle.speed_mps[k] + cycle.speed_mps[k + 1]) * dt;
+        }
+    }
+    let distance_m = t.samples.last().map_or(0.0, |s| s.distance_m);
+    let soc_final = t.samples.last().map_or(f64::NAN, |s| s.soc);
+    let soc_target = v.config.battery.soc_final;
+    let v_end = v.battery.voc.eval(soc_final);
+    Metrics {
+        cycle: cycle.name.clone(),
+        strategy: strategy.to_string(),
+        distance_km: distance_m / 1e3,
+        duration_s: cycle.duration_s(),
+        fuel_g,
+        fuel_l_per_100km: if distance_m > 0.0 {
+            fuel_g / e.density_g_per_l / (distance_m / 1e5)
+        } else {
+            0.0
+        },
+        fuel_corrected_g: corrected_fuel_g(
+            fuel_g,
+            soc_final,
+            soc_target,
+            s_correction,
+            v.battery.capacity_ah,
+            v_end,
+            e.lhv_j_per_g,
+        ),
+        s_correction,
+        soc_final,
+        soc_target,
+        battery_loss_kj: loss_j / 1e3,
+        ah_throughput: ah,
+        engine_starts: t.starts.iter().filter(|&&s| s).count(),
+        ev_share: if distance_m > 0.0 {
+            ev_m / distance_m
+        } else {
+            0.0
+        },
+        charge_depleting_km: charge_depleting_m.map(|m| m / 1e3),
+        runtime_s,
+    }
+}

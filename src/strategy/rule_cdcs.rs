@@ -1,0 +1,202 @@
+//! Rule-based charge-depleting / charge-sustaining control (the thesis's baseline,
+//! SPEC §2).
+//!
+//! - Charge depleting: drive electrically while the motor can meet the demand and
+//!   the speed is below `ev_max_speed_kmh`; otherwise the engine drives alone (motor
+//!   off), with the motor assisting only when the engine cannot meet the demand.
+//! - Charge sustaining, latched once SoC reaches the target: hold SoC in the band
+//!   `[SoC_final, SoC_final + cs_band]` with the engine and ISG charging (hysteresis);
+//!   electric drive only at low speed and power and while not charging.
+//! - ISG charging at `critical_charge_level` whenever SoC is below `critical_soc`.
+//! - The engine stays on at least `min_on_time_s` once started.
+//! - Braking: regenerate as much as the motor and the battery allow.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::Mode;
+use crate::sim::{least_fuel_feasible, StepContext, Strategy, TripInfo};
+
+/// Thresholds of the rule-based controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RuleCdcsSettings {
+    /// Above this speed the engine drives, whatever the SoC [km/h] (thesis: 100).
+    pub ev_max_speed_kmh: f64,
+    /// Minimum engine on-time [s] (thesis: 4).
+    pub min_on_time_s: f64,
+    /// Width of the sustaining band above the target SoC.
+    pub cs_band: f64,
+    /// ISG level while sustaining (share of its limit, < 0 charges).
+    pub cs_charge_level: f64,
+    /// Electric drive allowed while sustaining below this speed [km/h].
+    pub cs_ev_max_speed_kmh: f64,
+    /// … and below this wheel power [kW].
+    pub cs_ev_max_power_kw: f64,
+    /// Below this SoC the ISG charges at `critical_charge_level`, at rest too. The
+    /// thesis's controller charged below 10 %; our window ends at 10 %, so the
+    /// default starts 2 points above it.
+    pub critical_soc: f64,
+    /// ISG level when SoC is critical.
+    pub critical_charge_level: f64,
+}
+
+impl Default for RuleCdcsSettings {
+    fn default() -> Self {
+        RuleCdcsSettings {
+            ev_max_speed_kmh: 100.0,
+            min_on_time_s: 4.0,
+            cs_band: 0.02,
+            cs_charge_level: -0.5,
+            cs_ev_max_speed_kmh: 50.0,
+            cs_ev_max_power_kw: 10.0,
+            critical_soc: 0.12,
+            critical_charge_level: -1.0,
+        }
+    }
+}
+
+impl RuleCdcsSettings {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks = [
+            ("rule_cdcs.ev_max_speed_kmh", self.ev_max_speed_kmh >= 0.0),
+            ("rule_cdcs.min_on_time_s", self.min_on_time_s >= 0.0),
+            (
+                "rule_cdcs.cs_band",
+                self.cs_band >= 0.0 && self.cs_band < 0.5,
+            ),
+            (
+                "rule_cdcs.cs_charge_level",
+                (-1.0..=0.0).contains(&self.cs_charge_level),
+            ),
+            (
+                "rule_cdcs.cs_ev_max_speed_kmh",
+                self.cs_ev_max_speed_kmh >= 0.0,
+            ),
+            (
+                "rule_cdcs.cs_ev_max_power_kw",
+                self.cs_ev_max_power_kw >= 0.0,
+            ),
+            (
+                "rule_cdcs.critical_soc",
+                (0.0..1.0).contains(&self.critical_soc),
+            ),
+            (
+                "rule_cdcs.critical_charge_level",
+                (-1.0..=0.0).contains(&self.critical_charge_level),
+            ),
+        ];
+        match checks.iter().find(|(_, ok)| !ok) {
+            Some((field, _)) => Err(format!(
+                "invalid `{field}`: out of range (see `emsbench settings` for the defaults)"
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The rule-based CDCS controller.
+#[derive(Debug, Clone, Default)]
+pub struct RuleCdcs {
+    settings: RuleCdcsSettings,
+    sustaining: bool,
+    charging: bool,
+}
+
+impl RuleCdcs {
+    /// A controller with these thresholds.
+    pub fn new(settings: RuleCdcsSettings) -> Self {
+        RuleCdcs {
+            settings,
+            sustaining: false,
+            charging: false,
+        }
+    }
+
+    /// ISG level index nearest to `u2`.
+    fn isg_index(ctx: &StepContext, u2: f64) -> usize {
+        let levels = &ctx.model.u2_levels;
+        (0..levels.len())
+            .min_by(|&a, &b| (levels[a] - u2).abs().total_cmp(&(levels[b] - u2).abs()))
+            .unwrap_or(0)
+    }
+}
+
+impl Strategy for RuleCdcs {
+    fn name(&self) -> &str {
+        "rule-cdcs"
+    }
+
+    fn reset(&mut self, _trip: &TripInfo) {
+        self.sustaining = false;
+        self.charging = false;
+    }
+
+    fn decide(&mut self, ctx: &StepContext) -> Option<usize> {
+        let st = &self.settings;
+        let t = ctx.table;
+        let soc_final = ctx.trip.soc_final;
+        if ctx.soc <= soc_final {
+            self.sustaining = true;
+        }
+        if self.sustaining {
+            if ctx.soc < soc_final {
+                self.charging = true;
+            } else if ctx.soc > soc_final + st.cs_band {
+                self.charging = false;
+            }
+        }
+        let critical = ctx.soc < st.critical_soc;
+        let charge_u2 = if critical {
+            st.critical_charge_level
+        } else if self.sustaining && self.charging {
+            st.cs_charge_level
+        } else {
+            0.0
+        };
+        let i2_charge = Self::isg_index(ctx, charge_u2);
+        let i2_off = ctx.model.u2_levels.len() / 2;
+        let n1 = ctx.model.u1_levels.len();
+        let v_kmh = ctx.speed_mps() * 3.6;
+        let p_kw = t.step.demand.wheel_power_w / 1e3;
+        let ok = |i: &usize| ctx.battery(*i).is_ok();
+
+        // Electric candidates in order of preference.
+        let ev: Option<usize> = match t.step.mode {
+            Mode::Traction => t.find(false, n1 - 1, i2_off).filter(ok),
+            // Braking: most regeneration first; standstill has one level.
+            _ => (0..ctx.model.regen_levels.len())
+                .filter_map(|i1| t.find(false, i1, i2_off))
+                .find(ok),
+        };
+        let mut engine = match t.step.mode {
+            Mode::Traction => {
+                let ev_allowed = if self.sustaining {
+                    !self.charging && v_kmh < st.cs_ev_max_speed_kmh && p_kw < st.cs_ev_max_power_kw
+                } else {
+                    v_kmh < st.ev_max_speed_kmh
+                };
+                critical || !ev_allowed || ev.is_none()
+            }
+            Mode::Braking | Mode::Standstill => critical || ev.is_none(),
+        };
+        if ctx.engine_on && ctx.engine_on_for_s < st.min_on_time_s {
+            engine = true;
+        }
+        if !engine {
+            return ev.or_else(|| least_fuel_feasible(ctx));
+        }
+        let choice = match t.step.mode {
+            // Engine alone first; the motor assists only as much as needed.
+            Mode::Traction => [i2_charge, i2_off]
+                .iter()
+                .find_map(|&i2| (0..n1).filter_map(|i1| t.find(true, i1, i2)).find(ok)),
+            _ => [i2_charge, i2_off].iter().find_map(|&i2| {
+                (0..ctx.model.regen_levels.len())
+                    .filter_map(|i1| t.find(true, i1, i2))
+                    .find(ok)
+            }),
+        };
+        choice.or(ev).or_else(|| least_fuel_feasible(ctx))
+    }
+}

@@ -1,0 +1,673 @@
+//! The vehicle file: serde structures, one per section, and their validation.
+//!
+//! Every field is required and unknown fields are rejected, so a typo never falls
+//! back to a default silently. The built-in vehicle is `default.toml` beside this
+//! file, which documents the source of every number.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::VehicleError;
+
+/// The built-in vehicle file, with its comments.
+pub const DEFAULT_VEHICLE_TOML: &str = include_str!("default.toml");
+
+/// A whole vehicle file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleConfig {
+    /// Free-text name.
+    pub name: String,
+    /// Body and road load.
+    pub chassis: ChassisConfig,
+    /// Combustion engine.
+    pub engine: EngineConfig,
+    /// Automatic gearbox and final drive of the front axle.
+    pub gearbox: GearboxConfig,
+    /// Rear electric motor.
+    pub motor: MachineConfig,
+    /// Belt-driven starter-generator on the crankshaft.
+    pub isg: MachineConfig,
+    /// Traction battery and auxiliary load.
+    pub battery: BatteryConfig,
+    /// Shared control discretisation.
+    pub control: ControlConfig,
+}
+
+/// Body and road-load parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ChassisConfig {
+    pub mass_kg: f64,
+    pub rotating_mass_factor: f64,
+    pub drag_coefficient: f64,
+    pub frontal_area_m2: f64,
+    pub rolling_resistance: f64,
+    pub wheel_radius_m: f64,
+    pub air_density_kgpm3: f64,
+    pub gravity_mps2: f64,
+}
+
+/// A measured map on a speed × torque grid: `values[i][j]` at
+/// `(speed_rpm[i], torque_nm[j])`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapConfig {
+    /// Speed axis [rpm], strictly increasing.
+    pub speed_rpm: Vec<f64>,
+    /// Torque axis [Nm], strictly increasing.
+    pub torque_nm: Vec<f64>,
+    /// One row per speed, one value per torque.
+    pub values: Vec<Vec<f64>>,
+}
+
+/// Combustion engine: full-load curve, Willans fuel model, start cost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct EngineConfig {
+    pub displacement_l: f64,
+    pub idle_speed_rpm: f64,
+    pub max_speed_rpm: f64,
+    pub full_load_speed_rpm: Vec<f64>,
+    pub full_load_torque_nm: Vec<f64>,
+    pub willans_e0: f64,
+    pub willans_e1: f64,
+    pub friction_mep0_bar: f64,
+    pub friction_mep1_bar: f64,
+    pub friction_mep2_bar: f64,
+    pub fuel_lhv_mj_per_kg: f64,
+    pub fuel_density_kg_per_l: f64,
+    pub start_fuel_g: f64,
+    pub map_speed_step_rpm: f64,
+    pub map_torque_step_nm: f64,
+    /// Measured fuel rate [g/s] over speed × torque; overrides the Willans model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fuel_map: Option<MapConfig>,
+}
+
+/// Gearbox, final drive and shift schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct GearboxConfig {
+    pub ratios: Vec<f64>,
+    pub final_drive_ratio: f64,
+    pub gearbox_efficiency: f64,
+    pub final_drive_efficiency: f64,
+    pub shift_low_rpm: f64,
+    pub shift_high_rpm: f64,
+    pub shift_power_ref_kw: f64,
+}
+
+/// An electric machine (the rear motor or the ISG) and its transmission.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct MachineConfig {
+    pub gear_ratio: f64,
+    pub transmission_efficiency: f64,
+    pub max_torque_nm: f64,
+    pub max_power_kw: f64,
+    pub max_speed_rpm: f64,
+    pub loss_k0_w: f64,
+    pub loss_kc_w_per_nm2: f64,
+    pub loss_ki_w_s_per_rad: f64,
+    pub loss_kw_w_s3_per_rad3: f64,
+    pub map_speed_step_rpm: f64,
+    pub map_torque_step_nm: f64,
+    /// Measured loss [W] over speed × torque (motoring > 0, generating < 0 torque);
+    /// overrides the loss model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss_map: Option<MapConfig>,
+}
+
+/// Battery equivalent circuit, limits, SoC window and mission, auxiliary load.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct BatteryConfig {
+    pub capacity_ah: f64,
+    pub soc_breakpoints: Vec<f64>,
+    pub voc_v: Vec<f64>,
+    pub r_discharge_ohm: Vec<f64>,
+    pub r_charge_ohm: Vec<f64>,
+    pub current_max_discharge_a: f64,
+    pub current_max_charge_a: f64,
+    pub soc_min: f64,
+    pub soc_max: f64,
+    pub soc_init: f64,
+    pub soc_final: f64,
+    pub aux_power_w: f64,
+}
+
+/// The control discretisation every strategy and solver shares.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ControlConfig {
+    pub u1_step: f64,
+    pub isg_levels: usize,
+    pub regen_levels: usize,
+}
+
+impl VehicleConfig {
+    /// The built-in vehicle.
+    pub fn builtin() -> Self {
+        Self::from_toml(DEFAULT_VEHICLE_TOML, "built-in vehicle")
+            .expect("the built-in vehicle file is valid (tested)")
+    }
+
+    /// Parses and validates a vehicle file's text; `file` names it in errors.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, VehicleError> {
+        let cfg: VehicleConfig = toml::from_str(text).map_err(|e| VehicleError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate(file)?;
+        Ok(cfg)
+    }
+
+    /// Reads, parses and validates a vehicle file.
+    pub fn load(path: &std::path::Path) -> Result<Self, VehicleError> {
+        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Checks every value; the error names the field and says what is expected.
+    pub fn validate(&self, file: &str) -> Result<(), VehicleError> {
+        let v = Validator { file };
+        let c = &self.chassis;
+        v.positive("chassis.mass_kg", c.mass_kg)?;
+        v.range(
+            "chassis.rotating_mass_factor",
+            c.rotating_mass_factor,
+            1.0,
+            2.0,
+        )?;
+        v.positive("chassis.drag_coefficient", c.drag_coefficient)?;
+        v.positive("chassis.frontal_area_m2", c.frontal_area_m2)?;
+        v.range("chassis.rolling_resistance", c.rolling_resistance, 0.0, 0.1)?;
+        v.positive("chassis.wheel_radius_m", c.wheel_radius_m)?;
+        v.positive("chassis.air_density_kgpm3", c.air_density_kgpm3)?;
+        v.positive("chassis.gravity_mps2", c.gravity_mps2)?;
+
+        let e = &self.engine;
+        v.positive("engine.displacement_l", e.displacement_l)?;
+        v.positive("engine.idle_speed_rpm", e.idle_speed_rpm)?;
+        if e.max_speed_rpm <= e.idle_speed_rpm {
+            return Err(v.invalid(
+                "engine.max_speed_rpm",
+                format!(
+                    "{} must exceed idle_speed_rpm ({})",
+                    e.max_speed_rpm, e.idle_speed_rpm
+                ),
+            ));
+        }
+        v.increasing("engine.full_load_speed_rpm", &e.full_load_speed_rpm)?;
+        v.same_len(
+            "engine.full_load_torque_nm",
+            &e.full_load_torque_nm,
+            "engine.full_load_speed_rpm",
+            e.full_load_speed_rpm.len(),
+        )?;
+        for &t in &e.full_load_torque_nm {
+            v.positive("engine.full_load_torque_nm", t)?;
+        }
+        let (first, last) = (
+            e.full_load_speed_rpm[0],
+            e.full_load_speed_rpm[e.full_load_speed_rpm.len() - 1],
+        );
+        if first > e.idle_speed_rpm || last < e.max_speed_rpm {
+            return Err(v.invalid(
+                "engine.full_load_speed_rpm",
+                format!(
+                    "must cover idle to max speed ({} to {} rpm), covers {first} to {last}",
+                    e.idle_speed_rpm, e.max_speed_rpm
+                ),
+            ));
+        }
+        v.range("engine.willans_e0", e.willans_e0, 0.0, 1.0)?;
+        let e_at_max = e.willans_e0 - e.willans_e1 * e.max_speed_rpm / 1000.0;
+        if !(e_at_max > 0.0 && e_at_max < 1.0) {
+            return Err(v.invalid("engine.willans_e1", format!("the efficiency e0 − e1·n/1000 is {e_at_max:.3} at max speed; it must stay in (0, 1)")));
+        }
+        for (field, value) in [
+            ("engine.friction_mep0_bar", e.friction_mep0_bar),
+            ("engine.friction_mep1_bar", e.friction_mep1_bar),
+            ("engine.friction_mep2_bar", e.friction_mep2_bar),
+        ] {
+            v.non_negative(field, value)?;
+        }
+        v.positive("engine.fuel_lhv_mj_per_kg", e.fuel_lhv_mj_per_kg)?;
+        v.positive("engine.fuel_density_kg_per_l", e.fuel_density_kg_per_l)?;
+        v.non_negative("engine.start_fuel_g", e.start_fuel_g)?;
+        v.positive("engine.map_speed_step_rpm", e.map_speed_step_rpm)?;
+        v.positive("engine.map_torque_step_nm", e.map_torque_step_nm)?;
+        if let Some(m) = &e.fuel_map {
+            v.map("engine.fuel_map", m)?;
+            for (i, row) in m.values.iter().enumerate() {
+                for (j, &f) in row.iter().enumerate() {
+                    if f < 0.0 {
+                        return Err(v.invalid(
+                            "engine.fuel_map.values",
+                            format!("fuel rate {f} g/s at row {i}, column {j} is negative"),
+                        ));
+                    }
+                    if j > 0 && f < row[j - 1] {
+                        return Err(v.invalid(
+                            "engine.fuel_map.values",
+                            format!("fuel rate must not fall as torque rises; row {i} ({} rpm) falls from {} to {f} g/s between {} and {} Nm", m.speed_rpm[i], row[j - 1], m.torque_nm[j - 1], m.torque_nm[j]),
+                        ));
+                    }
+                }
+            }
+        }
+
+        let g = &self.gearbox;
+        if g.ratios.is_empty() {
+            return Err(v.invalid("gearbox.ratios", "needs at least one gear".into()));
+        }
+        for &r in &g.ratios {
+            v.positive("gearbox.ratios", r)?;
+        }
+        if g.ratios.windows(2).any(|w| w[1] >= w[0]) {
+            return Err(v.invalid(
+                "gearbox.ratios",
+                "must decrease strictly from first gear to top gear".into(),
+            ));
+        }
+        v.positive("gearbox.final_drive_ratio", g.final_drive_ratio)?;
+        v.efficiency("gearbox.gearbox_efficiency", g.gearbox_efficiency)?;
+        v.efficiency("gearbox.final_drive_efficiency", g.final_drive_efficiency)?;
+        v.positive("gearbox.shift_low_rpm", g.shift_low_rpm)?;
+        if g.shift_high_rpm < g.shift_low_rpm || g.shift_high_rpm > e.max_speed_rpm {
+            return Err(v.invalid(
+                "gearbox.shift_high_rpm",
+                format!(
+                    "must lie between shift_low_rpm ({}) and engine.max_speed_rpm ({})",
+                    g.shift_low_rpm, e.max_speed_rpm
+                ),
+            ));
+        }
+        v.positive("gearbox.shift_power_ref_kw", g.shift_power_ref_kw)?;
+
+        for (name, m) in [("motor", &self.motor), ("isg", &self.isg)] {
+            let f = |s: &str| format!("{name}.{s}");
+            v.positive(&f("gear_ratio"), m.gear_ratio)?;
+            v.efficiency(&f("transmission_efficiency"), m.transmission_efficiency)?;
+            v.positive(&f("max_torque_nm"), m.max_torque_nm)?;
+            v.positive(&f("max_power_kw"), m.max_power_kw)?;
+            v.positive(&f("max_speed_rpm"), m.max_speed_rpm)?;
+            v.non_negative(&f("loss_k0_w"), m.loss_k0_w)?;
+            v.non_negative(&f("loss_kc_w_per_nm2"), m.loss_kc_w_per_nm2)?;
+            v.non_negative(&f("loss_ki_w_s_per_rad"), m.loss_ki_w_s_per_rad)?;
+            v.non_negative(&f("loss_kw_w_s3_per_rad3"), m.loss_kw_w_s3_per_rad3)?;
+            v.positive(&f("map_speed_step_rpm"), m.map_speed_step_rpm)?;
+            v.positive(&f("map_torque_step_nm"), m.map_torque_step_nm)?;
+            if let Some(map) = &m.loss_map {
+                let field = f("loss_map");
+                v.map(&field, map)?;
+                if map.values.iter().flatten().any(|&l| l < 0.0) {
+                    return Err(
+                        v.invalid(&format!("{field}.values"), "losses must be ≥ 0 W".into())
+                    );
+                }
+                if map.torque_nm[0] > -m.max_torque_nm
+                    || map.torque_nm[map.torque_nm.len() - 1] < m.max_torque_nm
+                {
+                    return Err(v.invalid(
+                        &format!("{field}.torque_nm"),
+                        format!(
+                            "must cover −max_torque_nm to +max_torque_nm (±{})",
+                            m.max_torque_nm
+                        ),
+                    ));
+                }
+            }
+        }
+        if self.isg.max_speed_rpm < e.idle_speed_rpm * self.isg.gear_ratio {
+            return Err(v.invalid(
+                "isg.max_speed_rpm",
+                "the ISG cannot turn at engine idle through the belt ratio".into(),
+            ));
+        }
+
+        let b = &self.battery;
+        v.positive("battery.capacity_ah", b.capacity_ah)?;
+        v.increasing("battery.soc_breakpoints", &b.soc_breakpoints)?;
+        if b.soc_breakpoints[0] < 0.0 || b.soc_breakpoints[b.soc_breakpoints.len() - 1] > 1.0 {
+            return Err(v.invalid("battery.soc_breakpoints", "must lie within [0, 1]".into()));
+        }
+        let n = b.soc_breakpoints.len();
+        v.same_len("battery.voc_v", &b.voc_v, "battery.soc_breakpoints", n)?;
+        v.same_len(
+            "battery.r_discharge_ohm",
+            &b.r_discharge_ohm,
+            "battery.soc_breakpoints",
+            n,
+        )?;
+        v.same_len(
+            "battery.r_charge_ohm",
+            &b.r_charge_ohm,
+            "battery.soc_breakpoints",
+            n,
+        )?;
+        for &x in &b.voc_v {
+            v.positive("battery.voc_v", x)?;
+        }
+        if b.voc_v.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(v.invalid(
+                "battery.voc_v",
+                "open-circuit voltage must rise strictly with SoC".into(),
+            ));
+        }
+        for (field, r) in [
+            ("battery.r_discharge_ohm", &b.r_discharge_ohm),
+            ("battery.r_charge_ohm", &b.r_charge_ohm),
+        ] {
+            for &x in r {
+                v.positive(field, x)?;
+            }
+        }
+        v.positive("battery.current_max_discharge_a", b.current_max_discharge_a)?;
+        v.positive("battery.current_max_charge_a", b.current_max_charge_a)?;
+        v.range("battery.soc_min", b.soc_min, 0.0, 1.0)?;
+        v.range("battery.soc_max", b.soc_max, 0.0, 1.0)?;
+        if b.soc_min >= b.soc_max {
+            return Err(v.invalid(
+                "battery.soc_min",
+                format!(
+                    "soc_min ({}) must be below soc_max ({}); are the limits reversed?",
+                    b.soc_min, b.soc_max
+                ),
+            ));
+        }
+        v.range("battery.soc_init", b.soc_init, b.soc_min, b.soc_max)?;
+        v.range("battery.soc_final", b.soc_final, b.soc_min, b.soc_max)?;
+        v.non_negative("battery.aux_power_w", b.aux_power_w)?;
+
+        let k = &self.control;
+        v.range("control.u1_step", k.u1_step, 1e-3, 1.0)?;
+        let steps = 1.0 / k.u1_step;
+        if (steps - steps.round()).abs() > 1e-9 {
+            return Err(v.invalid("control.u1_step", format!("1/u1_step must be a whole number so that u1 = 0 and 1 are on the grid (1/{} = {steps})", k.u1_step)));
+        }
+        if k.isg_levels == 0 || k.isg_levels % 2 == 0 {
+            return Err(v.invalid(
+                "control.isg_levels",
+                format!(
+                    "{} must be odd so that 0 (ISG off) is a level",
+                    k.isg_levels
+                ),
+            ));
+        }
+        if k.regen_levels < 2 {
+            return Err(v.invalid(
+                "control.regen_levels",
+                "needs at least 2 (full regeneration and friction only)".into(),
+            ));
+        }
+        let worst = (steps.round() as usize + 1) * k.isg_levels + 1;
+        if worst > usize::from(u16::MAX) {
+            return Err(v.invalid(
+                "control.u1_step",
+                format!(
+                    "{worst} candidates per step exceed the limit of {}",
+                    u16::MAX
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The file as TOML (without comments).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a vehicle config always serialises")
+    }
+}
+
+struct Validator<'a> {
+    file: &'a str,
+}
+
+impl Validator<'_> {
+    fn invalid(&self, field: &str, reason: String) -> VehicleError {
+        VehicleError::Invalid {
+            file: self.file.to_string(),
+            field: field.to_string(),
+            reason,
+        }
+    }
+    fn finite(&self, field: &str, x: f64) -> Result<(), VehicleError> {
+        if x.is_finite() {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{x} is not a finite number")))
+        }
+    }
+    fn positive(&self, field: &str, x: f64) -> Result<(), VehicleError> {
+        self.finite(field, x)?;
+        if x > 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{x} must be > 0")))
+        }
+    }
+    fn non_negative(&self, field: &str, x: f64) -> Result<(), VehicleError> {
+        self.finite(field, x)?;
+        if x >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{x} must be ≥ 0")))
+        }
+    }
+    fn range(&self, field: &str, x: f64, lo: f64, hi: f64) -> Result<(), VehicleError> {
+        self.finite(field, x)?;
+        if (lo..=hi).contains(&x) {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{x} must lie in [{lo}, {hi}]")))
+        }
+    }
+    fn efficiency(&self, field: &str, x: f64) -> Result<(), VehicleError> {
+        self.finite(field, x)?;
+        if x > 0.0 && x <= 1.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(field, format!("{x} must lie in (0, 1]")))
+        }
+    }
+    fn increasing(&self, field: &str, xs: &[f64]) -> Result<(), VehicleError> {
+        if xs.len() < 2 {
+            return Err(self.invalid(
+                field,
+                format!("needs at least 2 breakpoints, has {}", xs.len()),
+            ));
+        }
+        for &x in xs {
+            self.finite(field, x)?;
+        }
+        if let Some(i) = xs.windows(2).position(|w| w[1] <= w[0]) {
+            return Err(self.invalid(
+                field,
+                format!(
+                    "must increase strictly; entry {} ({}) is not above entry {} ({})",
+                    i + 1,
+                    xs[i + 1],
+                    i,
+                    xs[i]
+                ),
+            ));
+        }
+        Ok(())
+    }
+    fn same_len(&self, field: &str, xs: &[f64], other: &str, n: usize) -> Result<(), VehicleError> {
+        for &x in xs {
+            self.finite(field, x)?;
+        }
+        if xs.len() == n {
+            Ok(())
+        } else {
+            Err(self.invalid(
+                field,
+                format!("has {} entries but `{other}` has {n}", xs.len()),
+            ))
+        }
+    }
+    fn map(&self, field: &str, m: &MapConfig) -> Result<(), VehicleError> {
+        self.increasing(&format!("{field}.speed_rpm"), &m.speed_rpm)?;
+        self.increasing(&format!("{field}.torque_nm"), &m.torque_nm)?;
+        if m.values.len() != m.speed_rpm.len() {
+            return Err(self.invalid(
+                &format!("{field}.values"),
+                format!(
+                    "has {} rows but speed_rpm has {} entries",
+                    m.values.len(),
+                    m.speed_rpm.len()
+                ),
+            ));
+        }
+        for (i, row) in m.values.iter().enumerate() {
+            self.same_len(
+                &format!("{field}.values[{i}]"),
+                row,
+                &format!("{field}.torque_nm"),
+                m.torque_nm.len(),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(edit: impl Fn(&mut toml::Table)) -> Result<VehicleConfig, VehicleError> {
+        let mut t: toml::Table = toml::from_str(DEFAULT_VEHICLE_TOML).unwrap();
+        edit(&mut t);
+        VehicleConfig::from_toml(&toml::to_string(&t).unwrap(), "test.toml")
+    }
+
+    fn section<'a>(t: &'a mut toml::Table, name: &str) -> &'a mut toml::Table {
+        t.get_mut(name).unwrap().as_table_mut().unwrap()
+    }
+
+    #[test]
+    fn builtin_is_valid_and_round_trips() {
+        let v = VehicleConfig::builtin();
+        let again = VehicleConfig::from_toml(&v.to_toml(), "round-trip").unwrap();
+        assert_eq!(v, again);
+    }
+
+    #[test]
+    fn bad_files_name_the_field() {
+        let cases: Vec<(Box<dyn Fn(&mut toml::Table)>, &str)> = vec![
+            (
+                Box::new(|t| {
+                    section(t, "chassis").insert("masss_kg".into(), 1.0.into());
+                }),
+                "unknown field `masss_kg`",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "battery").insert("capacity_ah".into(), 0.0.into());
+                }),
+                "`battery.capacity_ah`: 0 must be > 0",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "battery").insert("capacity_ah".into(), (-3.0).into());
+                }),
+                "battery.capacity_ah",
+            ),
+            (
+                Box::new(|t| {
+                    let b = section(t, "battery");
+                    b.insert("soc_min".into(), 0.95.into());
+                    b.insert("soc_max".into(), 0.1.into());
+                }),
+                "reversed",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "battery").insert(
+                        "voc_v".into(),
+                        toml::Value::try_from(vec![
+                            300.0, 310.0, 305.0, 320.0, 330.0, 340.0, 350.0, 360.0, 370.0, 380.0,
+                            390.0,
+                        ])
+                        .unwrap(),
+                    );
+                }),
+                "open-circuit voltage must rise",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "engine").insert(
+                        "full_load_speed_rpm".into(),
+                        toml::Value::try_from(vec![
+                            800.0, 1000.0, 900.0, 1500.0, 3000.0, 3500.0, 4000.0, 4500.0,
+                        ])
+                        .unwrap(),
+                    );
+                }),
+                "engine.full_load_speed_rpm",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "gearbox").insert(
+                        "ratios".into(),
+                        toml::Value::try_from(vec![2.0, 3.0]).unwrap(),
+                    );
+                }),
+                "gearbox.ratios",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "motor").remove("max_torque_nm");
+                }),
+                "missing field `max_torque_nm`",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "control").insert("isg_levels".into(), 4.into());
+                }),
+                "control.isg_levels",
+            ),
+            (
+                Box::new(|t| {
+                    section(t, "chassis").insert("mass_kg".into(), "heavy".into());
+                }),
+                "mass_kg",
+            ),
+        ];
+        for (edit, expected) in cases {
+            let msg = with(edit).expect_err(expected).to_string();
+            assert!(msg.contains(expected), "message {msg:?} lacks {expected:?}");
+            assert!(msg.starts_with("test.toml"), "{msg}");
+        }
+    }
+
+    #[test]
+    fn non_monotone_fuel_map_is_rejected() {
+        let err = with(|t| {
+            let map = toml::toml! {
+                speed_rpm = [800.0, 4500.0]
+                torque_nm = [0.0, 200.0, 450.0]
+                values = [[0.1, 2.0, 1.5], [0.5, 5.0, 9.0]]
+            };
+            section(t, "engine").insert("fuel_map".into(), toml::Value::Table(map));
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("engine.fuel_map.values") && err.contains("must not fall"),
+            "{err}"
+        );
+    }
+}

@@ -1,0 +1,317 @@
+//! The vehicle: parameters from the vehicle file turned into SI-unit components
+//! with their maps.
+//!
+//! - Engine: full-load torque `T_max(ω)` and fuel rate `ṁ(ω, T)` [g/s]; by default
+//!   the fuel map is sampled from the Willans line `P_fuel = (T·ω + P_0(ω)) / e(ω)`.
+//! - Motor and ISG: torque limit `min(T_max, P_max/ω)` and loss map `P_loss(ω, T)`,
+//!   by default from `k0 + kc·T² + ki·ω + kw·ω³`; electrical power `T·ω + P_loss`.
+//! - Gearbox: ratios, efficiencies and the shift schedule.
+//! - Battery: see [`battery`].
+
+pub mod battery;
+mod config;
+pub mod table;
+
+pub use battery::{Battery, BatteryLimit, BatteryStep};
+pub use config::{
+    BatteryConfig, ChassisConfig, ControlConfig, EngineConfig, GearboxConfig, MachineConfig,
+    MapConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
+};
+use table::{grid, Map2, Table1};
+
+use crate::error::VehicleError;
+
+/// rpm → rad/s.
+pub const RPM: f64 = std::f64::consts::PI / 30.0;
+
+/// Combustion engine.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Engine {
+    /// Idle speed [rad/s]; the engine never runs slower.
+    pub idle_radps: f64,
+    /// Maximum speed [rad/s].
+    pub max_radps: f64,
+    /// Full-load torque over speed [rad/s → Nm].
+    pub full_load: Table1,
+    /// Fuel rate over speed × torque [rad/s, Nm → g/s].
+    pub fuel_gps: Map2,
+    /// Fuel per start [g].
+    pub start_fuel_g: f64,
+    /// Lower heating value [J/g].
+    pub lhv_j_per_g: f64,
+    /// Fuel density [g/L].
+    pub density_g_per_l: f64,
+}
+
+/// An electric machine with its transmission (rear motor or ISG).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Machine {
+    /// Machine speed over the speed it is geared to (wheel or crankshaft).
+    pub ratio: f64,
+    /// Transmission efficiency (gear or belt).
+    pub efficiency: f64,
+    /// Torque limit [Nm].
+    pub max_torque_nm: f64,
+    /// Power limit [W].
+    pub max_power_w: f64,
+    /// Speed limit [rad/s].
+    pub max_radps: f64,
+    /// Loss over speed × torque [rad/s, Nm → W].
+    pub loss_w: Map2,
+}
+
+impl Machine {
+    /// Torque limit at speed `w` (magnitude, both directions) [Nm].
+    #[inline]
+    pub fn torque_limit(&self, w_radps: f64) -> f64 {
+        if w_radps <= 0.0 {
+            self.max_torque_nm
+        } else {
+            self.max_torque_nm.min(self.max_power_w / w_radps)
+        }
+    }
+
+    /// Electrical power `T·ω + P_loss(ω, T)` [W]; zero torque means the machine is
+    /// declutched or unpowered and draws nothing.
+    #[inline]
+    pub fn electrical_w(&self, w_radps: f64, t_nm: f64) -> f64 {
+        if t_nm == 0.0 {
+            0.0
+        } else {
+            t_nm * w_radps + self.loss_w.eval(w_radps, t_nm)
+        }
+    }
+}
+
+/// Gearbox, final drive and shift schedule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gearbox {
+    /// Gear ratios, first gear first.
+    pub ratios: Vec<f64>,
+    /// Final drive ratio.
+    pub final_drive: f64,
+    /// Gearbox times final-drive efficiency.
+    pub efficiency: f64,
+    /// Shift speed at light load [rad/s].
+    pub shift_low_radps: f64,
+    /// Shift speed at `shift_power_ref_w` [rad/s].
+    pub shift_high_radps: f64,
+    /// Wheel power at which the shift speed reaches its high value [W].
+    pub shift_power_ref_w: f64,
+}
+
+/// Body and road-load parameters (SI).
+pub type Chassis = ChassisConfig;
+
+/// A vehicle ready to simulate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    /// The file it was built from.
+    pub config: VehicleConfig,
+    /// Body and road load.
+    pub chassis: Chassis,
+    /// Engine.
+    pub engine: Engine,
+    /// Gearbox.
+    pub gearbox: Gearbox,
+    /// Rear motor.
+    pub motor: Machine,
+    /// Starter-generator.
+    pub isg: Machine,
+    /// Battery.
+    pub battery: Battery,
+    /// Control discretisation.
+    pub control: ControlConfig,
+}
+
+fn map_from_config(m: &MapConfig) -> Map2 {
+    let x = m.speed_rpm.iter().map(|n| n * RPM).collect();
+    let z = m.values.iter().flatten().copied().collect();
+    Map2::new(x, m.torque_nm.clone(), z)
+}
+
+fn map_to_config(m: &Map2) -> MapConfig {
+    let ny = m.y().len();
+    MapConfig {
+        speed_rpm: m.x().iter().map(|w| w / RPM).collect(),
+        torque_nm: m.y().to_vec(),
+        values: m.z().chunks(ny).map(<[f64]>::to_vec).collect(),
+    }
+}
+
+fn machine(c: &MachineConfig) -> Machine {
+    let max_radps = c.max_speed_rpm * RPM;
+    let loss_w = match &c.loss_map {
+        Some(m) => map_from_config(m),
+        None => {
+            let speeds = grid(0.0, max_radps, c.map_speed_step_rpm * RPM);
+            let torques = grid(-c.max_torque_nm, c.max_torque_nm, c.map_torque_step_nm);
+            Map2::from_fn(speeds, torques, |w, t| {
+                c.loss_k0_w
+                    + c.loss_kc_w_per_nm2 * t * t
+                    + c.loss_ki_w_s_per_rad * w
+                    + c.loss_kw_w_s3_per_rad3 * w * w * w
+            })
+        }
+    };
+    Machine {
+        ratio: c.gear_ratio,
+        efficiency: c.transmission_efficiency,
+        max_torque_nm: c.max_torque_nm,
+        max_power_w: c.max_power_kw * 1e3,
+        max_radps,
+        loss_w,
+    }
+}
+
+/// Fuel power of the Willans model [W] at speed `w` [rad/s] and torque `t` [Nm].
+pub fn willans_fuel_power_w(e: &EngineConfig, w_radps: f64, t_nm: f64) -> f64 {
+    let krpm = w_radps / RPM / 1000.0;
+    let eff = e.willans_e0 - e.willans_e1 * krpm;
+    let pme0_pa = 1e5
+        * (e.friction_mep0_bar + e.friction_mep1_bar * krpm + e.friction_mep2_bar * krpm * krpm);
+    let p0_w = pme0_pa * e.displacement_l * 1e-3 * w_radps / (4.0 * std::f64::consts::PI);
+    (t_nm * w_radps + p0_w) / eff
+}
+
+impl Vehicle {
+    /// The built-in V60-PHEV-like vehicle.
+    pub fn builtin() -> Self {
+        Self::from_config(VehicleConfig::builtin())
+    }
+
+    /// Loads and builds a vehicle file.
+    pub fn load(path: &std::path::Path) -> Result<Self, VehicleError> {
+        Ok(Self::from_config(VehicleConfig::load(path)?))
+    }
+
+    /// Builds the components from a validated configuration.
+    pub fn from_config(config: VehicleConfig) -> Self {
+        let e = &config.engine;
+        let idle_radps = e.idle_speed_rpm * RPM;
+        let max_radps = e.max_speed_rpm * RPM;
+        let full_load = Table1::new(
+            e.full_load_speed_rpm.iter().map(|n| n * RPM).collect(),
+            e.full_load_torque_nm.clone(),
+        );
+        let lhv_j_per_g = e.fuel_lhv_mj_per_kg * 1e3;
+        let fuel_gps = match &e.fuel_map {
+            Some(m) => map_from_config(m),
+            None => {
+                let t_peak = e.full_load_torque_nm.iter().copied().fold(0.0, f64::max);
+                let speeds = grid(idle_radps, max_radps, e.map_speed_step_rpm * RPM);
+                let torques = grid(0.0, t_peak, e.map_torque_step_nm);
+                Map2::from_fn(speeds, torques, |w, t| {
+                    willans_fuel_power_w(e, w, t) / lhv_j_per_g
+                })
+            }
+        };
+        let engine = Engine {
+            idle_radps,
+            max_radps,
+            full_load,
+            fuel_gps,
+            start_fuel_g: e.start_fuel_g,
+            lhv_j_per_g,
+            density_g_per_l: e.fuel_density_kg_per_l * 1e3,
+        };
+        let g = &config.gearbox;
+        let gearbox = Gearbox {
+            ratios: g.ratios.clone(),
+            final_drive: g.final_drive_ratio,
+            efficiency: g.gearbox_efficiency * g.final_drive_efficiency,
+            shift_low_radps: g.shift_low_rpm * RPM,
+            shift_high_radps: g.shift_high_rpm * RPM,
+            shift_power_ref_w: g.shift_power_ref_kw * 1e3,
+        };
+        let b = &config.battery;
+        let battery = Battery {
+            capacity_ah: b.capacity_ah,
+            voc: Table1::new(b.soc_breakpoints.clone(), b.voc_v.clone()),
+            r_discharge: Table1::new(b.soc_breakpoints.clone(), b.r_discharge_ohm.clone()),
+            r_charge: Table1::new(b.soc_breakpoints.clone(), b.r_charge_ohm.clone()),
+            current_max_discharge_a: b.current_max_discharge_a,
+            current_max_charge_a: b.current_max_charge_a,
+            soc_min: b.soc_min,
+            soc_max: b.soc_max,
+            aux_power_w: b.aux_power_w,
+        };
+        Vehicle {
+            chassis: config.chassis.clone(),
+            engine,
+            gearbox,
+            motor: machine(&config.motor),
+            isg: machine(&config.isg),
+            battery,
+            control: config.control.clone(),
+            config,
+        }
+    }
+
+    /// The configuration with the maps in use written out as tables (the format of
+    /// `fuel_map` and `loss_map`), for a user who wants to edit them.
+    pub fn config_with_maps(&self) -> VehicleConfig {
+        let mut c = self.config.clone();
+        c.engine.fuel_map = Some(map_to_config(&self.engine.fuel_gps));
+        c.motor.loss_map = Some(map_to_config(&self.motor.loss_w));
+        c.isg.loss_map = Some(map_to_config(&self.isg.loss_w));
+        c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Best efficiency of a machine map over its operating range (motoring).
+    fn peak_efficiency(m: &Machine) -> f64 {
+        let mut best: f64 = 0.0;
+        for i in 1..=100 {
+            let w = m.max_radps * f64::from(i) / 100.0;
+            for j in 1..=100 {
+                let t = m.torque_limit(w) * f64::from(j) / 100.0;
+                best = best.max(t * w / m.electrical_w(w, t));
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn default_components_match_their_documented_figures() {
+        let v = Vehicle::builtin();
+        let em = peak_efficiency(&v.motor);
+        assert!((0.93..=0.955).contains(&em), "EM peak efficiency {em}");
+        let isg = peak_efficiency(&v.isg);
+        assert!((0.88..=0.95).contains(&isg), "ISG peak efficiency {isg}");
+        // Rated power 158 kW within 1 %.
+        let p_max = (0..=370)
+            .map(|n| f64::from(n) * 10.0 + 800.0)
+            .map(|n| n * RPM * v.engine.full_load.eval(n * RPM))
+            .fold(0.0, f64::max);
+        assert!((p_max / 158e3 - 1.0).abs() < 0.01, "{p_max}");
+        // Best BSFC near 208 g/kWh; idle fuel about 0.35 L/h (default.toml comments).
+        let w = 2000.0 * RPM;
+        let bsfc = v.engine.fuel_gps.eval(w, 440.0) / (440.0 * w) * 3.6e6;
+        assert!((bsfc - 208.0).abs() < 2.0, "{bsfc}");
+        let idle_lph =
+            v.engine.fuel_gps.eval(v.engine.idle_radps, 0.0) * 3600.0 / v.engine.density_g_per_l;
+        assert!((idle_lph - 0.35).abs() < 0.02, "{idle_lph}");
+    }
+
+    #[test]
+    fn map_override_round_trips() {
+        let v = Vehicle::builtin();
+        let again = Vehicle::from_config(v.config_with_maps());
+        // Axes pass through rpm and back, so compare values, not bits.
+        for &(w, t) in &[(100.0, 50.0), (300.0, 420.0), (471.0, 0.0)] {
+            let (a, b) = (
+                v.engine.fuel_gps.eval(w, t),
+                again.engine.fuel_gps.eval(w, t),
+            );
+            assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} {b}");
+        }
+        assert_eq!(v.motor.loss_w.z(), again.motor.loss_w.z());
+        let text = v.config_with_maps().to_toml();
+        VehicleConfig::from_toml(&text, "maps").unwrap();
+    }
+}
