@@ -456,7 +456,8 @@ impl Model {
                 } else {
                     0.0
                 };
-                let t_regen_max = t_whl.max(t_min);
+                // The rear axle takes at most its brake-balance share of the braking.
+                let t_regen_max = (t_whl * v.chassis.rear_brake_share).max(t_min);
                 let mut seen: Vec<f64> = Vec::new();
                 self.regen_levels
                     .iter()

@@ -44,6 +44,7 @@ pub struct ChassisConfig {
     pub frontal_area_m2: f64,
     pub rolling_resistance: f64,
     pub wheel_radius_m: f64,
+    pub rear_brake_share: f64,
     pub air_density_kgpm3: f64,
     pub gravity_mps2: f64,
 }
@@ -192,6 +193,7 @@ impl VehicleConfig {
         v.positive("chassis.frontal_area_m2", c.frontal_area_m2)?;
         v.range("chassis.rolling_resistance", c.rolling_resistance, 0.0, 0.1)?;
         v.positive("chassis.wheel_radius_m", c.wheel_radius_m)?;
+        v.range("chassis.rear_brake_share", c.rear_brake_share, 0.0, 1.0)?;
         v.positive("chassis.air_density_kgpm3", c.air_density_kgpm3)?;
         v.positive("chassis.gravity_mps2", c.gravity_mps2)?;
 
