@@ -11,7 +11,7 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum CycleError {
     /// The file could not be opened or read.
-    #[error("{path}: cannot read the cycle file: {source}")]
+    #[error("{path}: cannot read the cycle file")]
     Io {
         /// The file.
         path: PathBuf,
@@ -119,7 +119,7 @@ pub enum CycleError {
 #[non_exhaustive]
 pub enum VehicleError {
     /// The file could not be read.
-    #[error("{path}: cannot read the vehicle file: {source}")]
+    #[error("{path}: cannot read the vehicle file")]
     Io {
         /// The file.
         path: PathBuf,

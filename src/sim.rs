@@ -232,16 +232,22 @@ pub struct SimResult {
     pub metrics: Metrics,
 }
 
-/// Runs a strategy over a cycle on the model.
+/// Runs a strategy over a cycle on the model. Candidate tables are built step by
+/// step into one reused buffer, as a causal controller would meet them.
 pub fn simulate(
     model: &Model,
     cycle: &DriveCycle,
     strategy: &mut dyn Strategy,
     opts: &SimOptions,
 ) -> Result<SimResult, SimError> {
-    let started = Instant::now();
-    let tables = model.tables(cycle)?;
-    simulate_tables(model, cycle, &tables, strategy, opts, started)
+    run(
+        model,
+        cycle,
+        Tables::Build(Box::default()),
+        strategy,
+        opts,
+        Instant::now(),
+    )
 }
 
 /// Runs a strategy on tables built beforehand (so several strategies can share
@@ -250,6 +256,30 @@ pub fn simulate_tables(
     model: &Model,
     cycle: &DriveCycle,
     tables: &[CandidateTable],
+    strategy: &mut dyn Strategy,
+    opts: &SimOptions,
+    started: Instant,
+) -> Result<SimResult, SimError> {
+    run(
+        model,
+        cycle,
+        Tables::Prebuilt(tables),
+        strategy,
+        opts,
+        started,
+    )
+}
+
+/// Where a run's candidate tables come from.
+enum Tables<'a> {
+    Prebuilt(&'a [CandidateTable]),
+    Build(Box<CandidateTable>),
+}
+
+fn run(
+    model: &Model,
+    cycle: &DriveCycle,
+    mut tables: Tables,
     strategy: &mut dyn Strategy,
     opts: &SimOptions,
     started: Instant,
@@ -272,7 +302,14 @@ pub fn simulate_tables(
     let mut s_sum = 0.0;
     let mut s_count = 0usize;
     let mut depleted_at = None;
-    for (k, table) in tables.iter().enumerate() {
+    for k in 0..n {
+        let table: &CandidateTable = match &mut tables {
+            Tables::Prebuilt(t) => &t[k],
+            Tables::Build(buf) => {
+                model.fill_step_table(cycle, k, buf)?;
+                buf
+            }
+        };
         let ctx = StepContext {
             k,
             time_s: cycle.time_s[k],

@@ -6,7 +6,7 @@ use crate::cycle::StepKinematics;
 use crate::vehicle::Chassis;
 
 /// What the wheels ask for over one step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Demand {
     /// Step length [s].
     pub dt_s: f64,
@@ -35,9 +35,10 @@ pub struct Demand {
 }
 
 /// Whether the car stands, pulls or brakes over a step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Mode {
     /// Both samples at rest: no demand, the brakes hold the car.
+    #[default]
     Standstill,
     /// Positive wheel torque.
     Traction,

@@ -133,7 +133,7 @@ struct IsgLevel {
 }
 
 /// Everything about a step that does not depend on the control.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct PreparedStep {
     /// Wheel demand.
     pub demand: Demand,
@@ -162,7 +162,7 @@ pub struct PreparedStep {
 }
 
 /// The candidates of one step: parallel arrays, one entry per allowed control.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct CandidateTable {
     /// The step's control-independent data.
     pub step: PreparedStep,
@@ -174,6 +174,9 @@ pub struct CandidateTable {
     pub engine_on: Vec<bool>,
     /// The controls.
     pub controls: Vec<Control>,
+    /// Candidate index of `(engine_on, i1, i2)` at `(on·n1 + i1)·n2 + i2`, or
+    /// `u16::MAX` when that control is not allowed.
+    index: Vec<u16>,
 }
 
 impl CandidateTable {
@@ -202,9 +205,12 @@ impl CandidateTable {
 
     /// Index of the candidate with these level indices, if it is allowed.
     pub fn find(&self, engine_on: bool, i1: usize, i2: usize) -> Option<usize> {
-        self.controls
-            .iter()
-            .position(|c| c.engine_on == engine_on && c.i1 as usize == i1 && c.i2 as usize == i2)
+        let (n1, n2) = (self.step.rear.len(), self.step.isg.len());
+        if i1 >= n1 || i2 >= n2 {
+            return None;
+        }
+        let i = self.index[(usize::from(engine_on) * n1 + i1) * n2 + i2];
+        (i != u16::MAX).then_some(usize::from(i))
     }
 }
 
@@ -212,7 +218,8 @@ impl PreparedStep {
     /// Combines the rear level `i1` and ISG level `i2` with the engine state, or
     /// `None` when a limit is violated.
     pub fn combine(&self, engine_on: bool, i1: usize, i2: usize) -> Option<OperatingPoint> {
-        let rear = self.rear.get(i1).copied().flatten()?;
+        let (fuel_gps, battery_w, t_ice) = self.fuel_and_power(engine_on, i1, i2)?;
+        let rear = self.rear[i1]?;
         let mut op = OperatingPoint {
             engine_on,
             gear: self.gear + 1,
@@ -229,15 +236,39 @@ impl PreparedStep {
             rear_wheel_w: rear.rear_wheel_w,
             friction_brake_w: rear.friction_brake_w,
             aux_w: self.aux_w,
+            battery_w,
             ..OperatingPoint::default()
         };
+        if engine_on {
+            let isg = self.isg[i2]?;
+            op.u2 = isg.u2;
+            op.engine_radps = self.engine_radps;
+            op.engine_torque_nm = t_ice;
+            op.fuel_gps = fuel_gps;
+            op.fuel_w = fuel_gps * self.lhv_j_per_g;
+            op.clutch_loss_w = rear.crank_torque_nm * (self.engine_radps - self.crank_radps);
+            op.driveline_loss_w = self.driveline_loss(rear.crank_torque_nm);
+            op.front_wheel_w = rear.crank_torque_nm * self.crank_radps - op.driveline_loss_w;
+            op.isg_radps = self.isg_radps;
+            op.isg_torque_nm = isg.torque_nm;
+            op.isg_el_w = isg.el_w;
+            op.isg_loss_w = isg.loss_w;
+            op.belt_loss_w = isg.belt_loss_w;
+        }
+        Some(op)
+    }
+
+    /// The feasibility check and the two numbers every solver needs: fuel rate
+    /// [g/s], battery terminal power [W] (and the engine torque [Nm]).
+    #[inline]
+    fn fuel_and_power(&self, engine_on: bool, i1: usize, i2: usize) -> Option<(f64, f64, f64)> {
+        let rear = self.rear.get(i1).copied().flatten()?;
         if !engine_on {
             // Engine off: the front axle carries nothing and the ISG is idle.
             if rear.crank_torque_nm > 0.0 || i2 != self.isg.len() / 2 {
                 return None;
             }
-            op.battery_w = rear.em_el_w + self.aux_w;
-            return Some(op);
+            return Some((0.0, rear.em_el_w + self.aux_w, 0.0));
         }
         if !self.engine_ok {
             return None;
@@ -253,23 +284,11 @@ impl PreparedStep {
         if t_ice > self.full_load_nm {
             return None;
         }
-        let fuel_gps = self.fuel_row.eval(t_ice);
-        let clutch_w = rear.crank_torque_nm * self.crank_radps;
-        op.u2 = isg.u2;
-        op.engine_radps = self.engine_radps;
-        op.engine_torque_nm = t_ice;
-        op.fuel_gps = fuel_gps;
-        op.fuel_w = fuel_gps * self.lhv_j_per_g;
-        op.clutch_loss_w = rear.crank_torque_nm * (self.engine_radps - self.crank_radps);
-        op.front_wheel_w = clutch_w - self.driveline_loss(rear.crank_torque_nm);
-        op.driveline_loss_w = self.driveline_loss(rear.crank_torque_nm);
-        op.isg_radps = self.isg_radps;
-        op.isg_torque_nm = isg.torque_nm;
-        op.isg_el_w = isg.el_w;
-        op.isg_loss_w = isg.loss_w;
-        op.belt_loss_w = isg.belt_loss_w;
-        op.battery_w = rear.em_el_w + isg.el_w + self.aux_w;
-        Some(op)
+        Some((
+            self.fuel_row.eval(t_ice),
+            rear.em_el_w + isg.el_w + self.aux_w,
+            t_ice,
+        ))
     }
 
     fn driveline_loss(&self, crank_torque_nm: f64) -> f64 {
@@ -380,6 +399,14 @@ impl Model {
 
     /// Prepares a step from its demand.
     pub fn prepare_demand(&self, demand: Demand) -> PreparedStep {
+        let mut step = PreparedStep::default();
+        self.prepare_into(demand, &mut step);
+        step
+    }
+
+    /// Prepares a step into `step`, reusing its buffers (no allocation once they
+    /// have grown to size).
+    pub fn prepare_into(&self, demand: Demand, step: &mut PreparedStep) {
         let v = &self.vehicle;
         let mode = demand.mode();
         let w = demand.wheel_radps;
@@ -390,7 +417,7 @@ impl Model {
         let engine_radps = crank_radps.max(v.engine.idle_radps);
         let engine_ok = engine_radps <= v.engine.max_radps;
         let full_load_nm = v.engine.full_load.eval(engine_radps);
-        let fuel_row = v.engine.fuel_gps.row_at(engine_radps);
+        v.engine.fuel_gps.row_into(engine_radps, &mut step.fuel_row);
         let em = &v.motor;
         let em_radps = w * em.ratio;
         let em_ok = em_radps <= em.max_radps;
@@ -442,95 +469,83 @@ impl Model {
                 crank_torque_nm,
             })
         };
-        let rear: Vec<Option<RearLevel>> = match mode {
-            Mode::Standstill => vec![rear_level(1.0, 0.0, 0.0)],
-            Mode::Traction => self
-                .u1_levels
-                .iter()
-                .map(|&u1| rear_level(u1, u1 * t_whl, (1.0 - u1) * t_whl))
-                .collect(),
+        step.rear.clear();
+        match mode {
+            Mode::Standstill => step.rear.push(rear_level(1.0, 0.0, 0.0)),
+            Mode::Traction => step.rear.extend(
+                self.u1_levels
+                    .iter()
+                    .map(|&u1| rear_level(u1, u1 * t_whl, (1.0 - u1) * t_whl)),
+            ),
             Mode::Braking => {
-                // The motor's regeneration limit seen at the wheels (≤ 0).
+                // The motor's regeneration limit seen at the wheels (≤ 0), and the
+                // rear axle's brake-balance share of the braking.
                 let t_min = if em_ok {
                     -em_limit * em.ratio / em.efficiency
                 } else {
                     0.0
                 };
-                // The rear axle takes at most its brake-balance share of the braking.
                 let t_regen_max = (t_whl * v.chassis.rear_brake_share).max(t_min);
-                let mut seen: Vec<f64> = Vec::new();
-                self.regen_levels
-                    .iter()
-                    .map(|&r| {
-                        let t_rear = r * t_regen_max;
-                        // Duplicate torques (no regeneration possible) are listed once.
-                        if seen.iter().any(|&s| s.to_bits() == t_rear.to_bits()) {
+                step.rear
+                    .extend(self.regen_levels.iter().enumerate().map(|(k, &r)| {
+                        // Without regeneration every level is friction only: list it once.
+                        if t_regen_max == 0.0 && k > 0 {
                             return None;
                         }
-                        seen.push(t_rear);
+                        let t_rear = r * t_regen_max;
                         rear_level(r, t_rear, t_whl - t_rear)
-                    })
-                    .collect()
+                    }));
             }
-        };
-
+        }
         let isg_m = &v.isg;
         let isg_radps = engine_radps * isg_m.ratio;
         let isg_ok = isg_radps <= isg_m.max_radps;
         let isg_limit = isg_m.torque_limit(isg_radps);
-        let isg: Vec<Option<IsgLevel>> = self
-            .u2_levels
-            .iter()
-            .map(|&u2| {
-                if u2 != 0.0 && !isg_ok {
-                    return None;
-                }
-                let t = u2 * isg_limit;
-                let shaft_w = t * isg_radps;
-                let (crank_torque_nm, belt_loss_w) = if t >= 0.0 {
-                    (
-                        t * isg_m.ratio * isg_m.efficiency,
-                        shaft_w * (1.0 - isg_m.efficiency),
-                    )
-                } else {
-                    (
-                        t * isg_m.ratio / isg_m.efficiency,
-                        -shaft_w * (1.0 / isg_m.efficiency - 1.0),
-                    )
-                };
-                let el_w = isg_m.electrical_w(isg_radps, t);
-                Some(IsgLevel {
-                    u2,
-                    torque_nm: t,
-                    el_w,
-                    loss_w: el_w - shaft_w,
-                    belt_loss_w,
-                    crank_torque_nm,
-                })
+        step.isg.clear();
+        step.isg.extend(self.u2_levels.iter().map(|&u2| {
+            if u2 != 0.0 && !isg_ok {
+                return None;
+            }
+            let t = u2 * isg_limit;
+            let shaft_w = t * isg_radps;
+            let (crank_torque_nm, belt_loss_w) = if t >= 0.0 {
+                (
+                    t * isg_m.ratio * isg_m.efficiency,
+                    shaft_w * (1.0 - isg_m.efficiency),
+                )
+            } else {
+                (
+                    t * isg_m.ratio / isg_m.efficiency,
+                    -shaft_w * (1.0 / isg_m.efficiency - 1.0),
+                )
+            };
+            let el_w = isg_m.electrical_w(isg_radps, t);
+            Some(IsgLevel {
+                u2,
+                torque_nm: t,
+                el_w,
+                loss_w: el_w - shaft_w,
+                belt_loss_w,
+                crank_torque_nm,
             })
-            .collect();
+        }));
 
-        PreparedStep {
-            demand,
-            mode,
-            gear,
-            crank_radps,
-            engine_radps,
-            engine_ok,
-            full_load_nm,
-            fuel_row,
-            em_radps,
-            isg_radps: if isg_ok { isg_radps } else { 0.0 },
-            rear,
-            isg,
-            aux_w: v.battery.aux_power_w,
-            lhv_j_per_g: v.engine.lhv_j_per_g,
-            driveline_eff: eta_d,
-            em_max_radps: em.max_radps,
-            em_torque_limit_nm: em_limit,
-            em_ratio: em.ratio,
-            em_eff: em.efficiency,
-        }
+        step.demand = demand;
+        step.mode = mode;
+        step.gear = gear;
+        step.crank_radps = crank_radps;
+        step.engine_radps = engine_radps;
+        step.engine_ok = engine_ok;
+        step.full_load_nm = full_load_nm;
+        step.em_radps = em_radps;
+        step.isg_radps = if isg_ok { isg_radps } else { 0.0 };
+        step.aux_w = v.battery.aux_power_w;
+        step.lhv_j_per_g = v.engine.lhv_j_per_g;
+        step.driveline_eff = eta_d;
+        step.em_max_radps = em.max_radps;
+        step.em_torque_limit_nm = em_limit;
+        step.em_ratio = em.ratio;
+        step.em_eff = em.efficiency;
     }
 
     /// The candidate table of a prepared step: first the engine-off candidates,
@@ -542,28 +557,49 @@ impl Model {
         k: usize,
         time_s: f64,
     ) -> Result<CandidateTable, CannotFollow> {
-        let n1 = step.rear.len();
-        let n2 = step.isg.len();
         let mut table = CandidateTable {
-            fuel_g: Vec::with_capacity(n1 * n2 + n1),
-            power_w: Vec::with_capacity(n1 * n2 + n1),
-            engine_on: Vec::with_capacity(n1 * n2 + n1),
-            controls: Vec::with_capacity(n1 * n2 + n1),
             step,
+            ..CandidateTable::default()
         };
+        self.fill_candidates(&mut table, k, time_s)?;
+        Ok(table)
+    }
+
+    /// Lists the candidates of the step already prepared in `table.step`, reusing
+    /// the table's buffers.
+    pub fn fill_candidates(
+        &self,
+        table: &mut CandidateTable,
+        k: usize,
+        time_s: f64,
+    ) -> Result<(), CannotFollow> {
+        let n1 = table.step.rear.len();
+        let n2 = table.step.isg.len();
+        table.fuel_g.clear();
+        table.power_w.clear();
+        table.engine_on.clear();
+        table.controls.clear();
+        table.index.clear();
+        table.index.resize(2 * n1 * n2, u16::MAX);
         let dt = table.step.demand.dt_s;
         for engine_on in [false, true] {
             for i1 in 0..n1 {
                 let i2_range = if engine_on { 0..n2 } else { n2 / 2..n2 / 2 + 1 };
                 for i2 in i2_range {
-                    if let Some(op) = table.step.combine(engine_on, i1, i2) {
-                        table.fuel_g.push(op.fuel_gps * dt);
-                        table.power_w.push(op.battery_w);
+                    if let Some((fuel_gps, battery_w, _)) =
+                        table.step.fuel_and_power(engine_on, i1, i2)
+                    {
+                        table.index[(usize::from(engine_on) * n1 + i1) * n2 + i2] =
+                            table.controls.len() as u16;
+                        table.fuel_g.push(fuel_gps * dt);
+                        table.power_w.push(battery_w);
                         table.engine_on.push(engine_on);
+                        let u2 = if engine_on { self.u2_levels[i2] } else { 0.0 };
+                        let u1 = table.step.rear[i1].map_or(0.0, |r| r.u1);
                         table.controls.push(Control {
                             engine_on,
-                            u1: op.u1,
-                            u2: op.u2,
+                            u1,
+                            u2,
                             i1: i1 as u16,
                             i2: i2 as u16,
                         });
@@ -583,7 +619,22 @@ impl Model {
                 shortfall_kw: (d.wheel_power_w - available) / 1e3,
             });
         }
-        Ok(table)
+        Ok(())
+    }
+
+    /// Prepares step `k` of a cycle into `table` and lists its candidates, reusing
+    /// the table's buffers: the allocation-free path of a forward simulation.
+    pub fn fill_step_table(
+        &self,
+        cycle: &DriveCycle,
+        k: usize,
+        table: &mut CandidateTable,
+    ) -> Result<(), CannotFollow> {
+        self.prepare_into(
+            Demand::new(&self.vehicle.chassis, &cycle.step(k)),
+            &mut table.step,
+        );
+        self.fill_candidates(table, k, cycle.time_s[k])
     }
 
     /// Candidate table of step `k` of a cycle.

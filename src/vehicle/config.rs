@@ -161,9 +161,29 @@ impl VehicleConfig {
 
     /// Parses and validates a vehicle file's text; `file` names it in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, VehicleError> {
-        let cfg: VehicleConfig = toml::from_str(text).map_err(|e| VehicleError::Parse {
-            file: file.to_string(),
-            message: e.to_string(),
+        let cfg: VehicleConfig = toml::from_str(text).map_err(|e| {
+            // One line: `file:line:column: message` (the parser's own text spans
+            // several lines with a source excerpt).
+            let location = e.span().map(|span| {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                format!(":{line}:{column}")
+            });
+            let message = e.message().trim().replace('\n', " ");
+            let field = e.span().and_then(|span| field_at(text, span.start));
+            VehicleError::Parse {
+                file: format!("{file}{}", location.unwrap_or_default()),
+                message: match field {
+                    Some(f)
+                        if !message
+                            .contains(&format!("`{}`", f.rsplit('.').next().unwrap_or(&f))) =>
+                    {
+                        format!("`{f}`: {message}")
+                    }
+                    _ => message,
+                },
+            }
         })?;
         cfg.validate(file)?;
         Ok(cfg)
@@ -432,6 +452,28 @@ impl VehicleConfig {
     }
 }
 
+/// The dotted field name (`section.key`) of the `key = value` line holding byte
+/// `offset`, if that line is one.
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next()?;
+    let key = line.split_once('=')?.0.trim();
+    if key.is_empty() || key.starts_with('[') {
+        return None;
+    }
+    let section = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some(match section {
+        Some(s) => format!("{s}.{key}"),
+        None => key.to_string(),
+    })
+}
+
 struct Validator<'a> {
     file: &'a str,
 }
@@ -568,7 +610,8 @@ mod tests {
 
     #[test]
     fn bad_files_name_the_field() {
-        let cases: Vec<(Box<dyn Fn(&mut toml::Table)>, &str)> = vec![
+        type Edit = Box<dyn Fn(&mut toml::Table)>;
+        let cases: Vec<(Edit, &str)> = vec![
             (
                 Box::new(|t| {
                     section(t, "chassis").insert("masss_kg".into(), 1.0.into());

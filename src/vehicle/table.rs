@@ -25,7 +25,7 @@ pub fn locate(grid: &[f64], x: f64) -> (usize, f64) {
 }
 
 /// A 1-D table `y(x)`, linear between breakpoints, constant beyond them.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Table1 {
     x: Vec<f64>,
     y: Vec<f64>,
@@ -98,12 +98,22 @@ impl Map2 {
     /// The map at a fixed first coordinate `x`, as a 1-D table over `y`. Its values
     /// equal [`Map2::eval`] bit for bit.
     pub fn row_at(&self, x: f64) -> Table1 {
+        let mut row = Table1::default();
+        self.row_into(x, &mut row);
+        row
+    }
+
+    /// [`Map2::row_at`] into `out`, reusing its buffers.
+    pub fn row_into(&self, x: f64, out: &mut Table1) {
         let (i, a) = locate(&self.x, x);
         let ny = self.y.len();
-        let row = (0..ny)
-            .map(|j| self.z[i * ny + j] + a * (self.z[(i + 1) * ny + j] - self.z[i * ny + j]))
-            .collect();
-        Table1::new(self.y.clone(), row)
+        out.x.clear();
+        out.x.extend_from_slice(&self.y);
+        out.y.clear();
+        out.y.extend(
+            (0..ny)
+                .map(|j| self.z[i * ny + j] + a * (self.z[(i + 1) * ny + j] - self.z[i * ny + j])),
+        );
     }
 
     /// First axis.

@@ -1,0 +1,240 @@
+//! The command line: outputs with the promised keys and columns, and bad input
+//! that ends in one clear message and a non-zero exit, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn emsbench(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_emsbench"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Runs and expects failure with `expected` in the message.
+fn fails_with(args: &[&str], expected: &str) {
+    let out = emsbench(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    assert!(
+        err.contains(expected),
+        "{args:?}: message {err:?} lacks {expected:?}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "one message, got {err:?}");
+}
+
+#[test]
+fn cycles_json_lists_every_cycle() {
+    let out = emsbench(&["cycles", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 12 + 8);
+    for r in rows {
+        assert!(
+            r["name"].is_string() && r["duration_s"].is_f64() && r["distance_km"].is_f64(),
+            "{r}"
+        );
+    }
+    assert!(rows.iter().any(|r| r["name"] == "trip4"));
+}
+
+#[test]
+fn vehicle_prints_a_file_that_loads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [vec!["vehicle"], vec!["vehicle", "--with-maps"]] {
+        let out = emsbench(&args);
+        assert!(out.status.success());
+        let p = write(
+            dir.path(),
+            "v.toml",
+            &String::from_utf8(out.stdout).unwrap(),
+        );
+        let out = emsbench(&["vehicle", "--vehicle", p.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn simulate_writes_json_and_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("m.json");
+    let csv = dir.path().join("t.csv");
+    let out = emsbench(&[
+        "simulate",
+        "--cycle",
+        "nedc",
+        "--strategy",
+        "rule-cdcs",
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in [
+        "cycle",
+        "strategy",
+        "distance_km",
+        "fuel_g",
+        "fuel_l_per_100km",
+        "fuel_corrected_g",
+        "soc_final",
+        "battery_loss_kj",
+        "ah_throughput",
+        "engine_starts",
+        "ev_share",
+        "runtime_s",
+    ] {
+        assert!(!m[key].is_null(), "missing {key}");
+    }
+    assert_eq!(m["cycle"], "nedc");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    for col in [
+        "time_s",
+        "distance_m",
+        "speed_mps",
+        "soc",
+        "current_a",
+        "fuel_gps",
+        "engine_on",
+        "gear",
+    ] {
+        assert!(header.contains(&col), "missing column {col}");
+    }
+    assert_eq!(text.lines().count(), 1 + 1181);
+}
+
+#[test]
+fn bad_cycles_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cases = [
+        (
+            "time.csv",
+            "time_s,speed_mps\n0,0\n2,1\n1,2\n",
+            "time.csv:4: time 1 s does not increase",
+        ),
+        (
+            "nan.csv",
+            "time_s,speed_mps\n0,0\n1,nan\n",
+            "nan.csv:3: column `speed_mps` is not a finite number",
+        ),
+        (
+            "neg.csv",
+            "time_s,speed_kmh\n0,0\n1,-5\n",
+            "neg.csv:3: negative speed",
+        ),
+        ("empty.csv", "", "empty.csv: the cycle is empty"),
+        (
+            "missing.csv",
+            "time_s\n0\n1\n",
+            "missing.csv:1: missing column `speed_mps`",
+        ),
+        (
+            "header.csv",
+            "time_s,speed_mph\n0\n1\n",
+            "header.csv:1: unknown column `speed_mph`",
+        ),
+        // 0 → 100 km/h in one second.
+        (
+            "rocket.csv",
+            "time_s,speed_kmh\n0,0\n1,0\n2,100\n3,100\n",
+            "cannot follow the cycle at step 1 (t = 1.0 s",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let p = write(d, name, text);
+        fails_with(&["simulate", "--cycle", p.to_str().unwrap()], expected);
+    }
+    fails_with(
+        &["simulate", "--cycle", "no-such-cycle"],
+        "unknown cycle `no-such-cycle`",
+    );
+    fails_with(
+        &["simulate", "--cycle", "nedc", "--strategy", "magic"],
+        "unknown strategy `magic`",
+    );
+}
+
+#[test]
+fn bad_vehicles_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
+    let cases = [
+        (
+            base.replace("mass_kg = 2100.0", "mass_kg = 2100.0\nmas_kg = 1.0"),
+            "unknown field `mas_kg`",
+        ),
+        (
+            base.replace("soc_min = 0.10", "soc_min = 0.97"),
+            "invalid `battery.soc_min`",
+        ),
+        (
+            base.replace("capacity_ah = 31.2", "capacity_ah = 0.0"),
+            "invalid `battery.capacity_ah`: 0 must be > 0",
+        ),
+        (
+            base.replace("voc_v = [326.4, 337.9", "voc_v = [346.4, 337.9"),
+            "invalid `battery.voc_v`: open-circuit voltage must rise strictly",
+        ),
+        (
+            base.replace(
+                "full_load_speed_rpm = [800.0, 1000.0, 1250.0",
+                "full_load_speed_rpm = [800.0, 1300.0, 1250.0",
+            ),
+            "invalid `engine.full_load_speed_rpm`: must increase strictly",
+        ),
+        (
+            base.replace("gearbox_efficiency = 0.95", "gearbox_efficiency = \"high\""),
+            "gearbox_efficiency",
+        ),
+    ];
+    for (k, (text, expected)) in cases.iter().enumerate() {
+        assert_ne!(text, &base, "case {k} did not edit the file");
+        let p = write(dir.path(), &format!("v{k}.toml"), text);
+        fails_with(
+            &[
+                "simulate",
+                "--cycle",
+                "nedc",
+                "--vehicle",
+                p.to_str().unwrap(),
+            ],
+            expected,
+        );
+        // The message names the file.
+        fails_with(
+            &["vehicle", "--vehicle", p.to_str().unwrap()],
+            &format!("v{k}.toml"),
+        );
+    }
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--vehicle",
+            "/no/such/file.toml",
+        ],
+        "cannot read the vehicle file",
+    );
+}
