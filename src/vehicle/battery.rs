@@ -109,20 +109,7 @@ impl Battery {
     /// The battery step `(SoC, P, dt) → (i, SoC⁺, loss)` with every limit checked.
     pub fn step(&self, soc: f64, p_w: f64, dt_s: f64) -> Result<BatteryStep, BatteryLimit> {
         let (voc_v, r_ohm) = self.voc_r(soc, p_w);
-        let current_a = current_a(voc_v, r_ohm, p_w).ok_or(BatteryLimit::PowerBeyondCapability)?;
-        if current_a > self.current_max_discharge_a {
-            return Err(BatteryLimit::DischargeCurrent(current_a));
-        }
-        if -current_a > self.current_max_charge_a {
-            return Err(BatteryLimit::ChargeCurrent(-current_a));
-        }
-        let soc_next = soc - current_a * self.soc_per_amp(dt_s);
-        if soc_next < self.soc_min {
-            return Err(BatteryLimit::BelowSocMin(soc_next));
-        }
-        if soc_next > self.soc_max {
-            return Err(BatteryLimit::AboveSocMax(soc_next));
-        }
+        let (current_a, soc_next) = self.transition(soc, voc_v, r_ohm, p_w, self.soc_per_amp(dt_s))?;
         let loss_w = r_ohm * current_a * current_a;
         Ok(BatteryStep {
             current_a,
@@ -132,6 +119,29 @@ impl Battery {
             loss_w,
             chemical_w: voc_v * current_a,
         })
+    }
+
+    /// The core of the battery step with `Voc` and `R` already looked up and
+    /// `soc_per_amp = dt/(3600·Q)`: current and next SoC, every limit checked. The DP
+    /// calls this with `Voc` and `R` precomputed per grid point; [`Battery::step`]
+    /// calls it at any SoC.
+    #[inline(always)]
+    pub fn transition(&self, soc: f64, voc_v: f64, r_ohm: f64, p_w: f64, soc_per_amp: f64) -> Result<(f64, f64), BatteryLimit> {
+        let current_a = current_a(voc_v, r_ohm, p_w).ok_or(BatteryLimit::PowerBeyondCapability)?;
+        if current_a > self.current_max_discharge_a {
+            return Err(BatteryLimit::DischargeCurrent(current_a));
+        }
+        if -current_a > self.current_max_charge_a {
+            return Err(BatteryLimit::ChargeCurrent(-current_a));
+        }
+        let soc_next = soc - current_a * soc_per_amp;
+        if soc_next < self.soc_min {
+            return Err(BatteryLimit::BelowSocMin(soc_next));
+        }
+        if soc_next > self.soc_max {
+            return Err(BatteryLimit::AboveSocMax(soc_next));
+        }
+        Ok((current_a, soc_next))
     }
 
     /// Energy the battery can hold between two SoCs at open-circuit voltage [J].
