@@ -37,5 +37,6 @@ pub mod error;
 pub mod io;
 pub mod model;
 pub mod sim;
+pub mod solver;
 pub mod strategy;
 pub mod vehicle;

@@ -109,7 +109,8 @@ impl Battery {
     /// The battery step `(SoC, P, dt) → (i, SoC⁺, loss)` with every limit checked.
     pub fn step(&self, soc: f64, p_w: f64, dt_s: f64) -> Result<BatteryStep, BatteryLimit> {
         let (voc_v, r_ohm) = self.voc_r(soc, p_w);
-        let (current_a, soc_next) = self.transition(soc, voc_v, r_ohm, p_w, self.soc_per_amp(dt_s))?;
+        let (current_a, soc_next) =
+            self.transition(soc, voc_v, r_ohm, p_w, self.soc_per_amp(dt_s))?;
         let loss_w = r_ohm * current_a * current_a;
         Ok(BatteryStep {
             current_a,
@@ -126,22 +127,54 @@ impl Battery {
     /// calls this with `Voc` and `R` precomputed per grid point; [`Battery::step`]
     /// calls it at any SoC.
     #[inline(always)]
-    pub fn transition(&self, soc: f64, voc_v: f64, r_ohm: f64, p_w: f64, soc_per_amp: f64) -> Result<(f64, f64), BatteryLimit> {
-        let current_a = current_a(voc_v, r_ohm, p_w).ok_or(BatteryLimit::PowerBeyondCapability)?;
-        if current_a > self.current_max_discharge_a {
-            return Err(BatteryLimit::DischargeCurrent(current_a));
+    pub fn transition(
+        &self,
+        soc: f64,
+        voc_v: f64,
+        r_ohm: f64,
+        p_w: f64,
+        soc_per_amp: f64,
+    ) -> Result<(f64, f64), BatteryLimit> {
+        let (current_a, soc_next, allowed) =
+            self.transition_unchecked(soc, voc_v, r_ohm, p_w, soc_per_amp);
+        if allowed {
+            return Ok((current_a, soc_next));
         }
-        if -current_a > self.current_max_charge_a {
-            return Err(BatteryLimit::ChargeCurrent(-current_a));
-        }
+        Err(if voc_v * voc_v - 4.0 * r_ohm * p_w < 0.0 {
+            BatteryLimit::PowerBeyondCapability
+        } else if current_a > self.current_max_discharge_a {
+            BatteryLimit::DischargeCurrent(current_a)
+        } else if -current_a > self.current_max_charge_a {
+            BatteryLimit::ChargeCurrent(-current_a)
+        } else if soc_next < self.soc_min {
+            BatteryLimit::BelowSocMin(soc_next)
+        } else {
+            BatteryLimit::AboveSocMax(soc_next)
+        })
+    }
+
+    /// [`Battery::transition`] without the reason: `(current, next SoC, allowed)`,
+    /// computed without branches so that a solver's inner loop stays straight-line.
+    /// When `allowed` is false the other two values are meaningless (but finite or
+    /// NaN-free is not promised); the arithmetic is that of [`current_a`].
+    #[inline(always)]
+    pub fn transition_unchecked(
+        &self,
+        soc: f64,
+        voc_v: f64,
+        r_ohm: f64,
+        p_w: f64,
+        soc_per_amp: f64,
+    ) -> (f64, f64, bool) {
+        let disc = voc_v * voc_v - 4.0 * r_ohm * p_w;
+        let current_a = 2.0 * p_w / (voc_v + disc.max(0.0).sqrt());
         let soc_next = soc - current_a * soc_per_amp;
-        if soc_next < self.soc_min {
-            return Err(BatteryLimit::BelowSocMin(soc_next));
-        }
-        if soc_next > self.soc_max {
-            return Err(BatteryLimit::AboveSocMax(soc_next));
-        }
-        Ok((current_a, soc_next))
+        let allowed = (disc >= 0.0)
+            & (current_a <= self.current_max_discharge_a)
+            & (-current_a <= self.current_max_charge_a)
+            & (soc_next >= self.soc_min)
+            & (soc_next <= self.soc_max);
+        (current_a, soc_next, allowed)
     }
 
     /// Energy the battery can hold between two SoCs at open-circuit voltage [J].

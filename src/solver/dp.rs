@@ -1,0 +1,571 @@
+//! Dynamic programming: the global optimum on the SoC grid.
+//!
+//! State: SoC on a uniform grid over the window, and (by default) the engine's
+//! on/off state so that a start can cost fuel. Backward recursion
+//!
+//! ```text
+//! J_N(s, e) = 0 if s ≥ SoC_final, +∞ otherwise
+//! J_k(s, e) = min_c  fuel_c + m_start·[on_c ∧ ¬e] + J_{k+1}(s − i(s, P_c)·Δt/(3600·Q), on_c)
+//! ```
+//!
+//! over the step's candidates `c` (the shared candidate table), with every battery
+//! limit checked by the shared battery transition and `J_{k+1}` linearly
+//! interpolated in SoC. Infeasible is `+∞` and is never interpolated with a finite
+//! value (that would give a finite cost to an infeasible state).
+//!
+//! **The final constraint is treated exactly with a boundary line** (Sundström,
+//! Ambühl & Guzzella 2010): `b_k`, the lowest SoC at step k from which
+//! `SoC_N ≥ SoC_final` can still be met, and the cost of the only path from it (the
+//! most-charging control at every step), are computed backward alongside the grid.
+//! Between `b_{k+1}` and the first feasible grid point the cost-to-go is
+//! interpolated between the boundary node and that grid point, instead of between
+//! `+∞` and a finite value; so the feasible region does not erode by a grid cell
+//! per step and the constraint holds with equality where it binds.
+//!
+//! The forward pass starts from `SoC_init` (off the grid in general) and at every
+//! step re-optimises over all candidates at the true state, with the exact battery
+//! step; the reported fuel is this forward simulation's. The cost-to-go of every
+//! stage is kept in single precision (4 bytes per state and stage; see
+//! [`DpSolution::state_bytes`]): the forward re-optimisation and the co-state
+//! `λ = ∂J/∂SoC` along the optimal path need it, and a policy alone could give
+//! neither. The recursion itself runs in double precision.
+//!
+//! Parallel over grid points with rayon; each grid point is computed by one task in
+//! a fixed order, so the result is bit for bit the same with any number of threads.
+
+use std::cmp::Ordering;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::problem::{Problem, SolverStep};
+use crate::vehicle::battery::current_a;
+
+/// Grid points per parallel task.
+const CHUNK: usize = 32;
+
+/// Fixed-point iterations for the boundary SoC (converges to rounding in 3).
+const BOUNDARY_ITERATIONS: usize = 8;
+
+/// DP settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DpSettings {
+    /// Grid spacing in SoC (0.001 = 0.1 %).
+    pub soc_step: f64,
+    /// Carry the engine on/off state (start fuel in the recursion).
+    pub engine_state: bool,
+}
+
+impl Default for DpSettings {
+    fn default() -> Self {
+        DpSettings {
+            soc_step: 0.001,
+            engine_state: true,
+        }
+    }
+}
+
+/// Outcome of a solve.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DpStatus {
+    /// The optimum on the grid was found.
+    Optimal,
+    /// No control sequence meets the constraints.
+    Infeasible {
+        /// The step where it fails.
+        step: usize,
+        /// Its start time [s].
+        time_s: f64,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// The DP's result: the forward path and the solver's figures.
+#[derive(Debug, Clone)]
+pub struct DpSolution {
+    /// Optimal or infeasible.
+    pub status: DpStatus,
+    /// Grid spacing used.
+    pub soc_step: f64,
+    /// Grid points.
+    pub soc_points: usize,
+    /// Engine states carried (1 or 2).
+    pub engine_states: usize,
+    /// `Σ_k soc_points × engine_states × candidates_k`.
+    pub evaluations: u64,
+    /// Wall time of the backward recursion [s].
+    pub backward_s: f64,
+    /// Wall time of the forward pass [s].
+    pub forward_s: f64,
+    /// Bytes stored per state and stage (the cost-to-go in `f32`).
+    pub state_bytes: usize,
+    /// Cost-to-go at the initial state [g] (grid estimate; the forward fuel is the
+    /// reported one).
+    pub cost_to_go_g: f64,
+    /// Chosen candidate per step, as its index in the original candidate list
+    /// (the step's candidate table).
+    pub path: Vec<usize>,
+    /// SoC at each sample 0..=N.
+    pub soc: Vec<f64>,
+    /// Engine on over each step.
+    pub engine_on: Vec<bool>,
+    /// Co-state `∂J/∂SoC` [g per unit SoC] at each sample 0..N along the path, when
+    /// defined.
+    pub lambda: Vec<Option<f64>>,
+    /// The co-state as an ECMS equivalence factor `s = −λ·Q_lhv / (3600·Q·Voc)`.
+    pub s: Vec<Option<f64>>,
+    /// Fuel of the forward path including start fuel [g].
+    pub fuel_g: f64,
+}
+
+/// The SoC grid with the battery parameters at each point.
+struct Grid {
+    min: f64,
+    inv_step: f64,
+    m: usize,
+    soc: Vec<f64>,
+    voc: Vec<f64>,
+    r_dis: Vec<f64>,
+    r_chg: Vec<f64>,
+}
+
+impl Grid {
+    fn new(p: &Problem, step: f64) -> Self {
+        let span = p.soc.max - p.soc.min;
+        // Largest m with min + (m−1)·step ≤ max (a small slack absorbs rounding).
+        let m = ((span / step) * (1.0 + 1e-12)).floor() as usize + 1;
+        let soc: Vec<f64> = (0..m).map(|j| p.soc.min + j as f64 * step).collect();
+        let b = &p.battery;
+        Grid {
+            min: p.soc.min,
+            inv_step: 1.0 / step,
+            m,
+            voc: soc.iter().map(|&s| b.voc.eval(s)).collect(),
+            r_dis: soc.iter().map(|&s| b.r_discharge.eval(s)).collect(),
+            r_chg: soc.iter().map(|&s| b.r_charge.eval(s)).collect(),
+            soc,
+        }
+    }
+
+    /// `J(s)` by linear interpolation; `+∞` never mixes with a finite value except
+    /// through the boundary node `(b, J_b)`.
+    #[inline(always)]
+    fn interp<T: Copy + Into<f64>>(&self, jn: &[T], s: f64, boundary: Option<(f64, f64)>) -> f64 {
+        let x = (s - self.min) * self.inv_step;
+        // s ≥ min is guaranteed by the battery transition; x < 0 only by rounding.
+        let i = (x.max(0.0) as usize).min(self.m - 2);
+        let w = (x - i as f64).clamp(0.0, 1.0);
+        let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
+        if a < f64::INFINITY && b < f64::INFINITY {
+            return a + w * (b - a);
+        }
+        self.interp_edge(a, b, i, w, s, boundary)
+    }
+
+    #[cold]
+    fn interp_edge(
+        &self,
+        a: f64,
+        b: f64,
+        i: usize,
+        w: f64,
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> f64 {
+        if a == f64::INFINITY && b < f64::INFINITY {
+            // The boundary lies in this cell: interpolate between it and the
+            // first feasible grid point.
+            return match boundary {
+                Some((bs, bc)) if s >= bs => {
+                    let gb = self.soc[i + 1];
+                    if gb > bs {
+                        bc + (s - bs) / (gb - bs) * (b - bc)
+                    } else {
+                        b
+                    }
+                }
+                _ => f64::INFINITY,
+            };
+        }
+        if a < f64::INFINITY && w == 0.0 {
+            return a;
+        }
+        f64::INFINITY
+    }
+
+    /// `∂J/∂SoC` at `s` from the cell around it (or the boundary node), if finite.
+    fn slope<T: Copy + Into<f64>>(
+        &self,
+        jn: &[T],
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> Option<f64> {
+        let x = (s - self.min) * self.inv_step;
+        let i = (x.max(0.0) as usize).min(self.m - 2);
+        let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
+        if a < f64::INFINITY && b < f64::INFINITY {
+            return Some((b - a) * self.inv_step);
+        }
+        match boundary {
+            Some((bs, bc)) if a == f64::INFINITY && b < f64::INFINITY && self.soc[i + 1] > bs => {
+                Some((b - bc) / (self.soc[i + 1] - bs))
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The boundary node at a stage: lowest feasible SoC and the cost from it per
+/// engine state.
+#[derive(Debug, Clone, Copy)]
+struct Boundary {
+    soc: f64,
+    cost: [f64; 2],
+}
+
+impl Boundary {
+    fn node(b: Option<Boundary>, state: usize) -> Option<(f64, f64)> {
+        b.map(|b| (b.soc, b.cost[state]))
+    }
+}
+
+/// Least cost over the candidates `lo..hi` from grid point `j`, where `lo..split`
+/// charge (`P < 0`) and `split..hi` discharge. Sorted by power, the candidates the
+/// battery rejects sit at the ends of each run, so the checks inside the loop are
+/// predictable branches.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn best(
+    p: &Problem,
+    st: &SolverStep,
+    lo: usize,
+    split: usize,
+    hi: usize,
+    g: &Grid,
+    j: usize,
+    kappa: f64,
+    jn: &[f64],
+    node: Option<(f64, f64)>,
+) -> f64 {
+    let (s, voc) = (g.soc[j], g.voc[j]);
+    let mut best = f64::INFINITY;
+    for (range, r) in [(lo..split, g.r_chg[j]), (split..hi, g.r_dis[j])] {
+        for (&f, &pw) in st.fuel_g[range.clone()].iter().zip(&st.power_w[range]) {
+            let (_, s1, allowed) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
+            let c = if allowed {
+                f + g.interp(jn, s1, node)
+            } else {
+                f64::INFINITY
+            };
+            best = min(best, c);
+        }
+    }
+    best
+}
+
+/// The boundary at stage k from the one at k+1: the candidate that reaches
+/// `b_{k+1}` from the lowest SoC.
+fn boundary_step(p: &Problem, k: usize, next: Boundary, engine_state: bool) -> Option<Boundary> {
+    let st = &p.steps[k];
+    let kappa = p.battery.soc_per_amp(st.dt_s);
+    let mut found: Option<(f64, usize)> = None;
+    for c in 0..st.len() {
+        let pw = st.power_w[c];
+        let mut s = next.soc;
+        let mut ok = true;
+        for _ in 0..BOUNDARY_ITERATIONS {
+            let (voc, r) = p.battery.voc_r(s, pw);
+            match current_a(voc, r, pw) {
+                Some(i) => s = next.soc + i * kappa,
+                None => {
+                    ok = false;
+                    break;
+                }
+            }
+        }
+        if !ok || s > p.soc.max {
+            continue;
+        }
+        // The current limits at the boundary SoC itself.
+        let (voc, r) = p.battery.voc_r(s, pw);
+        match current_a(voc, r, pw) {
+            Some(i)
+                if i <= p.battery.current_max_discharge_a
+                    && -i <= p.battery.current_max_charge_a => {}
+            _ => continue,
+        }
+        let better = match found {
+            None => true,
+            Some((bs, bc)) => s.total_cmp(&bs).then(st.fuel_g[c].total_cmp(&st.fuel_g[bc])) == Ordering::Less,
+        };
+        if better {
+            found = Some((s, c));
+        }
+    }
+    let (soc, c) = found?;
+    if soc < p.soc.min {
+        return None;
+    }
+    let on = st.engine_on(c);
+    let next_state = usize::from(on && engine_state);
+    let start = if engine_state {
+        p.engine_start_fuel_g
+    } else {
+        0.0
+    };
+    let cost = [
+        st.fuel_g[c] + if on { start } else { 0.0 } + next.cost[next_state],
+        st.fuel_g[c] + next.cost[next_state],
+    ];
+    Some(Boundary { soc, cost })
+}
+
+/// Solves the problem. `progress(done)` is called after each backward stage.
+pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> DpSolution {
+    let n = p.steps.len();
+    let g = Grid::new(p, settings.soc_step);
+    let m = g.m;
+    let states = if settings.engine_state { 2 } else { 1 };
+    let start_fuel = if settings.engine_state {
+        p.engine_start_fuel_g
+    } else {
+        0.0
+    };
+    let evaluations: u64 = p.steps.iter().map(|s| (m * states * s.len()) as u64).sum();
+
+    let t0 = Instant::now();
+    // Cost-to-go per stage in f32: [k][state][j].
+    let mut history = vec![0f32; (n + 1) * states * m];
+    let mut boundaries: Vec<Option<Boundary>> = vec![None; n + 1];
+    let mut jn: Vec<f64> = g
+        .soc
+        .iter()
+        .map(|&s| {
+            if s >= p.soc.final_min {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    if states == 2 {
+        jn.extend_from_within(..m);
+    }
+    boundaries[n] = Some(Boundary {
+        soc: p.soc.final_min,
+        cost: [0.0, 0.0],
+    });
+    let store = |history: &mut [f32], k: usize, j: &[f64]| {
+        for (h, &v) in history[k * states * m..(k + 1) * states * m]
+            .iter_mut()
+            .zip(j)
+        {
+            *h = v as f32;
+        }
+    };
+    store(&mut history, n, &jn);
+    let mut jc = vec![0f64; states * m];
+    for k in (0..n).rev() {
+        let st = &p.steps[k];
+        let kappa = p.battery.soc_per_amp(st.dt_s);
+        let (n_off, n_all) = (st.n_off, st.len());
+        let bn = boundaries[k + 1];
+        let (jn_off, jn_on) = if states == 2 {
+            jn.split_at(m)
+        } else {
+            (&jn[..], &jn[..])
+        };
+        let node_off = Boundary::node(bn, 0);
+        let node_on = Boundary::node(bn, states - 1);
+        let (jc_off, jc_on) = jc.split_at_mut(m);
+        if states == 2 {
+            jc_off
+                .par_chunks_mut(CHUNK)
+                .zip(jc_on.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(ci, (o_off, o_on))| {
+                    for (l, (a, b)) in o_off.iter_mut().zip(o_on.iter_mut()).enumerate() {
+                        let j = ci * CHUNK + l;
+                        let off = best(
+                            p,
+                            st,
+                            0,
+                            st.off_split,
+                            n_off,
+                            &g,
+                            j,
+                            kappa,
+                            jn_off,
+                            node_off,
+                        );
+                        let on = best(
+                            p,
+                            st,
+                            n_off,
+                            st.on_split,
+                            n_all,
+                            &g,
+                            j,
+                            kappa,
+                            jn_on,
+                            node_on,
+                        );
+                        *a = min(on + start_fuel, off);
+                        *b = min(on, off);
+                    }
+                });
+        } else {
+            jc.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, o)| {
+                for (l, a) in o.iter_mut().enumerate() {
+                    let j = ci * CHUNK + l;
+                    let off = best(
+                        p,
+                        st,
+                        0,
+                        st.off_split,
+                        n_off,
+                        &g,
+                        j,
+                        kappa,
+                        jn_off,
+                        node_off,
+                    );
+                    let on = best(
+                        p,
+                        st,
+                        n_off,
+                        st.on_split,
+                        n_all,
+                        &g,
+                        j,
+                        kappa,
+                        jn_off,
+                        node_off,
+                    );
+                    *a = min(on, off);
+                }
+            });
+        }
+        boundaries[k] = bn.and_then(|b| boundary_step(p, k, b, settings.engine_state));
+        std::mem::swap(&mut jn, &mut jc);
+        store(&mut history, k, &jn);
+        progress(n - k);
+    }
+    let backward_s = t0.elapsed().as_secs_f64();
+
+    // Forward pass from the true initial state.
+    let t1 = Instant::now();
+    let stage =
+        |k: usize, state: usize| &history[(k * states + state) * m..(k * states + state + 1) * m];
+    let cost_to_go_g = g.interp(stage(0, 0), p.soc.init, Boundary::node(boundaries[0], 0));
+    let mut sol = DpSolution {
+        status: DpStatus::Optimal,
+        soc_step: settings.soc_step,
+        soc_points: m,
+        engine_states: states,
+        evaluations,
+        backward_s,
+        forward_s: 0.0,
+        state_bytes: std::mem::size_of::<f32>(),
+        cost_to_go_g,
+        path: Vec::with_capacity(n),
+        soc: vec![p.soc.init],
+        engine_on: Vec::with_capacity(n),
+        lambda: Vec::with_capacity(n + 1),
+        s: Vec::with_capacity(n + 1),
+        fuel_g: 0.0,
+    };
+    if cost_to_go_g == f64::INFINITY {
+        let reach = max_reachable_final_soc(p);
+        sol.status = DpStatus::Infeasible {
+            step: n,
+            time_s: p.steps[n - 1].t_s + p.steps[n - 1].dt_s,
+            reason: match reach {
+                Some(r) if r < p.soc.final_min => format!(
+                    "the final SoC target {:.3} cannot be reached: from SoC_init {:.3} the most charging controls end at {r:.4}",
+                    p.soc.final_min, p.soc.init
+                ),
+                _ => "no control sequence keeps the battery within its limits over the whole cycle".to_string(),
+            },
+        };
+        sol.forward_s = t1.elapsed().as_secs_f64();
+        return sol;
+    }
+    let (mut s, mut on_prev) = (p.soc.init, false);
+    for k in 0..n {
+        let st = &p.steps[k];
+        let state = usize::from(on_prev && states == 2);
+        let lam = g.slope(stage(k, state), s, Boundary::node(boundaries[k], state));
+        sol.lambda.push(lam);
+        sol.s.push(lam.map(|l| {
+            -l * p.fuel_lhv_j_per_g / (3600.0 * p.battery.capacity_ah * p.battery.voc.eval(s))
+        }));
+        let mut best: Option<(f64, usize, f64)> = None;
+        for c in 0..st.len() {
+            let Ok(b) = p.battery.step(s, st.power_w[c], st.dt_s) else {
+                continue;
+            };
+            let on = st.engine_on(c);
+            let next_state = usize::from(on && states == 2);
+            let start = if on && !on_prev { start_fuel } else { 0.0 };
+            let cost = st.fuel_g[c]
+                + start
+                + g.interp(
+                    stage(k + 1, next_state),
+                    b.soc_next,
+                    Boundary::node(boundaries[k + 1], next_state),
+                );
+            if cost < f64::INFINITY
+                && best.is_none_or(|(bc, _, _)| cost.total_cmp(&bc) == Ordering::Less)
+            {
+                best = Some((cost, c, b.soc_next));
+            }
+        }
+        let Some((_, c, s_next)) = best else {
+            sol.status = DpStatus::Infeasible {
+                step: k,
+                time_s: st.t_s,
+                reason: format!("the forward pass found no feasible control at SoC {s:.4} (grid too coarse near a limit?)"),
+            };
+            break;
+        };
+        let on = st.engine_on(c);
+        sol.fuel_g += st.fuel_g[c]
+            + if on && !on_prev {
+                p.engine_start_fuel_g
+            } else {
+                0.0
+            };
+        sol.path.push(usize::from(st.index[c]));
+        sol.engine_on.push(on);
+        sol.soc.push(s_next);
+        s = s_next;
+        on_prev = on;
+    }
+    sol.forward_s = t1.elapsed().as_secs_f64();
+    sol
+}
+
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a.total_cmp(&b) == Ordering::Less {
+        a
+    } else {
+        b
+    }
+}
+
+/// Final SoC of the most-charging feasible control at every step from SoC_init,
+/// or `None` if even that path breaks a limit.
+fn max_reachable_final_soc(p: &Problem) -> Option<f64> {
+    let mut s = p.soc.init;
+    for st in &p.steps {
+        let next = (0..st.len())
+            .filter_map(|c| p.battery.step(s, st.power_w[c], st.dt_s).ok())
+            .map(|b| b.soc_next)
+            .max_by(f64::total_cmp)?;
+        s = next;
+    }
+    Some(s)
+}

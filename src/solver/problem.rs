@@ -1,0 +1,419 @@
+//! The discretised optimal-control problem: per step the candidates' fuel, battery
+//! terminal power and engine flag, plus the battery tables and SoC limits.
+//!
+//! This is what the DP solves, and what `emsbench export` writes as JSON
+//! (`emsbench.problem.v1`, documented in docs/problem-format.md) so that an external
+//! solver can solve the identical problem. `emsbench dp --problem FILE` reads it back.
+
+use serde::{Deserialize, Serialize};
+
+use crate::cycle::DriveCycle;
+use crate::error::CannotFollow;
+use crate::model::{CandidateTable, Model};
+use crate::vehicle::table::Table1;
+use crate::vehicle::Battery;
+
+/// The format tag of the JSON export.
+pub const FORMAT: &str = "emsbench.problem.v1";
+
+/// SoC limits and grid spacing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SocSpec {
+    /// SoC at the start.
+    pub init: f64,
+    /// The trip must end at or above this SoC.
+    pub final_min: f64,
+    /// Window, lower end.
+    pub min: f64,
+    /// Window, upper end.
+    pub max: f64,
+    /// DP grid spacing.
+    pub step: f64,
+}
+
+/// Battery data as exported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BatterySpec {
+    /// Capacity [Ah].
+    pub capacity_ah: f64,
+    /// SoC breakpoints of the tables.
+    pub soc_breakpoints: Vec<f64>,
+    /// Open-circuit voltage [V].
+    pub voc_v: Vec<f64>,
+    /// Resistance when discharging [Ω].
+    pub r_discharge_ohm: Vec<f64>,
+    /// Resistance when charging [Ω].
+    pub r_charge_ohm: Vec<f64>,
+    /// Discharge current limit [A].
+    pub current_max_discharge_a: f64,
+    /// Charge current limit [A].
+    pub current_max_charge_a: f64,
+}
+
+/// One step of the problem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemStep {
+    /// Start time [s].
+    pub t_s: f64,
+    /// Step length [s].
+    pub dt_s: f64,
+    /// Distance covered over the step [m].
+    pub distance_m: f64,
+    /// Fuel over the step per candidate [g] (start fuel not included).
+    pub fuel_g: Vec<f64>,
+    /// Battery terminal power per candidate [W] (> 0 discharges).
+    pub power_w: Vec<f64>,
+    /// Engine flag per candidate.
+    pub engine_on: Vec<bool>,
+}
+
+/// The exported problem file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemFile {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Cycle name.
+    pub cycle: String,
+    /// SoC limits and grid.
+    pub soc: SocSpec,
+    /// Battery.
+    pub battery: BatterySpec,
+    /// Fuel per engine start [g].
+    pub engine_start_fuel_g: f64,
+    /// Lower heating value [J/g], to convert the co-state to an equivalence factor.
+    pub fuel_lhv_j_per_g: f64,
+    /// Steps in time order.
+    pub steps: Vec<ProblemStep>,
+}
+
+/// The problem in solver form: steps with engine-off candidates first.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// Cycle name.
+    pub cycle: String,
+    /// SoC limits and grid.
+    pub soc: SocSpec,
+    /// The battery (the same type, and so the same step, as the model's).
+    pub battery: Battery,
+    /// Fuel per engine start [g].
+    pub engine_start_fuel_g: f64,
+    /// Lower heating value [J/g].
+    pub fuel_lhv_j_per_g: f64,
+    /// Steps.
+    pub steps: Vec<SolverStep>,
+}
+
+/// One step in solver form: candidates sorted by engine flag (off first), then by
+/// terminal power, so that each engine block splits into a charging part (`P < 0`)
+/// and a discharging part, and the battery-feasible candidates from any SoC form
+/// one contiguous run (feasibility is monotone in `P`).
+#[derive(Debug, Clone)]
+pub struct SolverStep {
+    /// Start time [s].
+    pub t_s: f64,
+    /// Step length [s].
+    pub dt_s: f64,
+    /// Distance over the step [m].
+    pub distance_m: f64,
+    /// Fuel per candidate [g].
+    pub fuel_g: Vec<f64>,
+    /// Terminal power per candidate [W].
+    pub power_w: Vec<f64>,
+    /// Candidates `0..n_off` have the engine off, the rest on.
+    pub n_off: usize,
+    /// First engine-off candidate with `P ≥ 0`.
+    pub off_split: usize,
+    /// First engine-on candidate with `P ≥ 0`.
+    pub on_split: usize,
+    /// Index of each candidate in the original candidate list (the step's table).
+    pub index: Vec<u16>,
+}
+
+impl SolverStep {
+    /// Solver form of a candidate list in any order.
+    pub fn new(
+        t_s: f64,
+        dt_s: f64,
+        distance_m: f64,
+        fuel_g: &[f64],
+        power_w: &[f64],
+        engine_on: &[bool],
+    ) -> Self {
+        let mut order: Vec<usize> = (0..fuel_g.len()).collect();
+        order.sort_by(|&a, &b| {
+            engine_on[a]
+                .cmp(&engine_on[b])
+                .then(power_w[a].total_cmp(&power_w[b]))
+                .then(a.cmp(&b))
+        });
+        let power: Vec<f64> = order.iter().map(|&c| power_w[c]).collect();
+        let n_off = engine_on.iter().filter(|&&on| !on).count();
+        let off_split = power[..n_off].partition_point(|&p| p < 0.0);
+        let on_split = n_off + power[n_off..].partition_point(|&p| p < 0.0);
+        SolverStep {
+            t_s,
+            dt_s,
+            distance_m,
+            fuel_g: order.iter().map(|&c| fuel_g[c]).collect(),
+            power_w: power,
+            n_off,
+            off_split,
+            on_split,
+            index: order.iter().map(|&c| c as u16).collect(),
+        }
+    }
+
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.fuel_g.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.fuel_g.is_empty()
+    }
+
+    /// Engine flag of candidate `c`.
+    pub fn engine_on(&self, c: usize) -> bool {
+        c >= self.n_off
+    }
+}
+
+/// Why a problem file was rejected.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProblemError {
+    /// Not readable or not JSON of this format.
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{file}: invalid `{field}`: {reason}")]
+    Invalid {
+        /// The file.
+        file: String,
+        /// The field.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl Problem {
+    /// The problem of a cycle on a model with grid spacing `soc_step`. Fails where
+    /// the vehicle cannot follow the cycle.
+    pub fn build(model: &Model, cycle: &DriveCycle, soc_step: f64) -> Result<Self, CannotFollow> {
+        let tables = model.tables(cycle)?;
+        Ok(Self::from_tables(model, cycle, &tables, soc_step))
+    }
+
+    /// The problem from candidate tables already built.
+    pub fn from_tables(
+        model: &Model,
+        cycle: &DriveCycle,
+        tables: &[CandidateTable],
+        soc_step: f64,
+    ) -> Self {
+        let v = &model.vehicle;
+        let b = &v.config.battery;
+        let steps = tables
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let d = t.step.demand.speed_mps * t.dt_s();
+                SolverStep::new(
+                    cycle.time_s[k],
+                    t.dt_s(),
+                    d,
+                    &t.fuel_g,
+                    &t.power_w,
+                    &t.engine_on,
+                )
+            })
+            .collect();
+        Problem {
+            cycle: cycle.name.clone(),
+            soc: SocSpec {
+                init: b.soc_init,
+                final_min: b.soc_final,
+                min: b.soc_min,
+                max: b.soc_max,
+                step: soc_step,
+            },
+            battery: v.battery.clone(),
+            engine_start_fuel_g: v.engine.start_fuel_g,
+            fuel_lhv_j_per_g: v.engine.lhv_j_per_g,
+            steps,
+        }
+    }
+
+    /// The exportable form.
+    pub fn to_file(&self) -> ProblemFile {
+        let b = &self.battery;
+        ProblemFile {
+            format: FORMAT.to_string(),
+            cycle: self.cycle.clone(),
+            soc: self.soc,
+            battery: BatterySpec {
+                capacity_ah: b.capacity_ah,
+                soc_breakpoints: b.voc.x().to_vec(),
+                voc_v: b.voc.y().to_vec(),
+                r_discharge_ohm: b.r_discharge.y().to_vec(),
+                r_charge_ohm: b.r_charge.y().to_vec(),
+                current_max_discharge_a: b.current_max_discharge_a,
+                current_max_charge_a: b.current_max_charge_a,
+            },
+            engine_start_fuel_g: self.engine_start_fuel_g,
+            fuel_lhv_j_per_g: self.fuel_lhv_j_per_g,
+            steps: self
+                .steps
+                .iter()
+                .map(|s| ProblemStep {
+                    t_s: s.t_s,
+                    dt_s: s.dt_s,
+                    distance_m: s.distance_m,
+                    fuel_g: s.fuel_g.clone(),
+                    power_w: s.power_w.clone(),
+                    engine_on: (0..s.len()).map(|c| s.engine_on(c)).collect(),
+                })
+                .collect(),
+        }
+    }
+
+    /// Reads a problem back from its JSON text, checking every field; `file` names it.
+    pub fn from_json(text: &str, file: &str) -> Result<Self, ProblemError> {
+        let f: ProblemFile = serde_json::from_str(text).map_err(|e| ProblemError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_file(f, file)
+    }
+
+    /// Checks and converts a parsed problem file.
+    pub fn from_file(f: ProblemFile, file: &str) -> Result<Self, ProblemError> {
+        let bad = |field: &str, reason: String| ProblemError::Invalid {
+            file: file.to_string(),
+            field: field.to_string(),
+            reason,
+        };
+        if f.format != FORMAT {
+            return Err(bad("format", format!("`{}` is not `{FORMAT}`", f.format)));
+        }
+        let s = f.soc;
+        let finite = [s.init, s.final_min, s.min, s.max, s.step]
+            .iter()
+            .all(|x| x.is_finite());
+        if !(finite && 0.0 <= s.min && s.min < s.max && s.max <= 1.0) {
+            return Err(bad("soc", "needs finite 0 ≤ min < max ≤ 1".into()));
+        }
+        if !(s.min..=s.max).contains(&s.init) || !(s.min..=s.max).contains(&s.final_min) {
+            return Err(bad(
+                "soc",
+                "init and final_min must lie in [min, max]".into(),
+            ));
+        }
+        if !(s.step > 0.0 && s.step <= s.max - s.min) {
+            return Err(bad(
+                "soc.step",
+                format!("{} must be in (0, max − min]", s.step),
+            ));
+        }
+        let b = &f.battery;
+        let n = b.soc_breakpoints.len();
+        if n < 2 || b.soc_breakpoints.windows(2).any(|w| w[1] <= w[0] || w[1].is_nan()) {
+            return Err(bad(
+                "battery.soc_breakpoints",
+                "needs ≥ 2 strictly increasing values".into(),
+            ));
+        }
+        for (field, t) in [
+            ("battery.voc_v", &b.voc_v),
+            ("battery.r_discharge_ohm", &b.r_discharge_ohm),
+            ("battery.r_charge_ohm", &b.r_charge_ohm),
+        ] {
+            if t.len() != n || t.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+                return Err(bad(field, format!("needs {n} positive values")));
+            }
+        }
+        for (field, x) in [
+            ("battery.capacity_ah", b.capacity_ah),
+            ("battery.current_max_discharge_a", b.current_max_discharge_a),
+            ("battery.current_max_charge_a", b.current_max_charge_a),
+            ("fuel_lhv_j_per_g", f.fuel_lhv_j_per_g),
+        ] {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(bad(field, format!("{x} must be > 0")));
+            }
+        }
+        if !(f.engine_start_fuel_g.is_finite() && f.engine_start_fuel_g >= 0.0) {
+            return Err(bad("engine_start_fuel_g", "must be ≥ 0".into()));
+        }
+        if f.steps.is_empty() {
+            return Err(bad("steps", "no steps".into()));
+        }
+        let mut steps = Vec::with_capacity(f.steps.len());
+        for (k, st) in f.steps.into_iter().enumerate() {
+            let field = |name: &str| format!("steps[{k}].{name}");
+            let m = st.fuel_g.len();
+            if m == 0 || st.power_w.len() != m || st.engine_on.len() != m {
+                return Err(bad(
+                    &field("fuel_g"),
+                    "fuel_g, power_w and engine_on need the same, non-zero length".into(),
+                ));
+            }
+            if m > usize::from(u16::MAX) {
+                return Err(bad(
+                    &field("fuel_g"),
+                    format!("{m} candidates exceed {}", u16::MAX),
+                ));
+            }
+            if !(st.dt_s.is_finite() && st.dt_s > 0.0) {
+                return Err(bad(&field("dt_s"), "must be > 0".into()));
+            }
+            if st.fuel_g.iter().chain(&st.power_w).any(|x| !x.is_finite())
+                || st.fuel_g.iter().any(|&x| x < 0.0)
+            {
+                return Err(bad(
+                    &field("fuel_g"),
+                    "fuel must be finite and ≥ 0, power finite".into(),
+                ));
+            }
+            steps.push(SolverStep::new(
+                st.t_s,
+                st.dt_s,
+                st.distance_m,
+                &st.fuel_g,
+                &st.power_w,
+                &st.engine_on,
+            ));
+        }
+        let battery = Battery {
+            capacity_ah: b.capacity_ah,
+            voc: Table1::new(b.soc_breakpoints.clone(), b.voc_v.clone()),
+            r_discharge: Table1::new(b.soc_breakpoints.clone(), b.r_discharge_ohm.clone()),
+            r_charge: Table1::new(b.soc_breakpoints.clone(), b.r_charge_ohm.clone()),
+            current_max_discharge_a: b.current_max_discharge_a,
+            current_max_charge_a: b.current_max_charge_a,
+            soc_min: s.min,
+            soc_max: s.max,
+            // The auxiliary load is part of every candidate's terminal power.
+            aux_power_w: 0.0,
+        };
+        Ok(Problem {
+            cycle: f.cycle,
+            soc: s,
+            battery,
+            engine_start_fuel_g: f.engine_start_fuel_g,
+            fuel_lhv_j_per_g: f.fuel_lhv_j_per_g,
+            steps,
+        })
+    }
+}
