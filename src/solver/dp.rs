@@ -38,11 +38,14 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::problem::{Problem, SolverStep};
+use super::problem::Problem;
 use crate::vehicle::battery::current_a;
 
 /// Grid points per parallel task.
 const CHUNK: usize = 32;
+
+/// Candidates per batch of the inner loop.
+const BATCH: usize = 32;
 
 /// Fixed-point iterations for the boundary SoC (converges to rounding in 3).
 const BOUNDARY_ITERATIONS: usize = 8;
@@ -54,6 +57,8 @@ pub struct DpSettings {
     pub soc_step: f64,
     /// Carry the engine on/off state (start fuel in the recursion).
     pub engine_state: bool,
+    /// Skip dominated candidates where that is exact (see [`non_increasing`]).
+    pub prune: bool,
 }
 
 impl Default for DpSettings {
@@ -61,6 +66,7 @@ impl Default for DpSettings {
         DpSettings {
             soc_step: 0.001,
             engine_state: true,
+            prune: true,
         }
     }
 }
@@ -100,6 +106,8 @@ pub struct DpSolution {
     pub forward_s: f64,
     /// Bytes stored per state and stage (the cost-to-go in `f32`).
     pub state_bytes: usize,
+    /// Stages where the pruning rule held and was used.
+    pub pruned_stages: usize,
     /// Cost-to-go at the initial state [g] (grid estimate; the forward fuel is the
     /// reported one).
     pub cost_to_go_g: f64,
@@ -230,38 +238,112 @@ impl Boundary {
     }
 }
 
-/// Least cost over the candidates `lo..hi` from grid point `j`, where `lo..split`
-/// charge (`P < 0`) and `split..hi` discharge. Sorted by power, the candidates the
-/// battery rejects sit at the ends of each run, so the checks inside the loop are
-/// predictable branches.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn best(
-    p: &Problem,
-    st: &SolverStep,
-    lo: usize,
+/// One engine block of a step's candidates as the inner loop reads them: ascending
+/// power, `..split` charging (`P < 0`), `split..` discharging.
+#[derive(Clone, Copy)]
+struct Run<'a> {
+    fuel_g: &'a [f64],
+    power_w: &'a [f64],
     split: usize,
-    hi: usize,
-    g: &Grid,
-    j: usize,
-    kappa: f64,
-    jn: &[f64],
-    node: Option<(f64, f64)>,
-) -> f64 {
-    let (s, voc) = (g.soc[j], g.voc[j]);
-    let mut best = f64::INFINITY;
-    for (range, r) in [(lo..split, g.r_chg[j]), (split..hi, g.r_dis[j])] {
-        for (&f, &pw) in st.fuel_g[range.clone()].iter().zip(&st.power_w[range]) {
-            let (_, s1, allowed) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
-            let c = if allowed {
-                f + g.interp(jn, s1, node)
-            } else {
-                f64::INFINITY
-            };
-            best = min(best, c);
-        }
+}
+
+impl<'a> Run<'a> {
+    fn blocks(
+        fuel_g: &'a [f64],
+        power_w: &'a [f64],
+        n_off: usize,
+        off_split: usize,
+        on_split: usize,
+    ) -> [Run<'a>; 2] {
+        [
+            Run {
+                fuel_g: &fuel_g[..n_off],
+                power_w: &power_w[..n_off],
+                split: off_split,
+            },
+            Run {
+                fuel_g: &fuel_g[n_off..],
+                power_w: &power_w[n_off..],
+                split: on_split - n_off,
+            },
+        ]
     }
-    best
+
+    /// Least `fuel + J(next SoC)` over the run from grid point `j`. Sorted by
+    /// power, the candidates the battery rejects sit at the ends of each half, so
+    /// the loop is straight-line with predictable branches.
+    #[inline(always)]
+    fn best(
+        &self,
+        p: &Problem,
+        g: &Grid,
+        j: usize,
+        kappa: f64,
+        jn: &[f64],
+        node: Option<(f64, f64)>,
+    ) -> f64 {
+        let (s, voc) = (g.soc[j], g.voc[j]);
+        let mut best = f64::INFINITY;
+        // Two passes per batch: the battery transition for a batch of candidates
+        // (straight-line arithmetic the compiler vectorises), then the
+        // interpolation lookups.
+        let mut next = [0f64; BATCH];
+        let mut allowed = [false; BATCH];
+        for (lo, hi, r) in [
+            (0, self.split, g.r_chg[j]),
+            (self.split, self.fuel_g.len(), g.r_dis[j]),
+        ] {
+            let mut start = lo;
+            while start < hi {
+                let end = (start + BATCH).min(hi);
+                let pw = &self.power_w[start..end];
+                for ((n, a), &pw) in next.iter_mut().zip(allowed.iter_mut()).zip(pw) {
+                    let (_, s1, ok) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
+                    *n = s1;
+                    *a = ok;
+                }
+                for ((&f, &s1), &ok) in self.fuel_g[start..end].iter().zip(&next).zip(&allowed) {
+                    let c = if ok {
+                        f + g.interp(jn, s1, node)
+                    } else {
+                        f64::INFINITY
+                    };
+                    best = min(best, c);
+                }
+                start = end;
+            }
+        }
+        best
+    }
+
+    /// Whether the run's lowest-power candidate meets the limits that bind at low
+    /// power (charge current, upper SoC) from grid point `j`; then so does every
+    /// candidate of the run, as current and next SoC are monotone in power.
+    #[inline(always)]
+    fn low_side_free(&self, p: &Problem, g: &Grid, j: usize, kappa: f64) -> bool {
+        let Some(&pw) = self.power_w.first() else {
+            return true;
+        };
+        let r = if pw >= 0.0 { g.r_dis[j] } else { g.r_chg[j] };
+        let (i, s1, _) = p
+            .battery
+            .transition_unchecked(g.soc[j], g.voc[j], r, pw, kappa);
+        -i <= p.battery.current_max_charge_a && s1 <= p.soc.max
+    }
+}
+
+/// Whether `J` (one engine state) never rises with SoC, the boundary node
+/// included. Then a candidate with more power and no less fuel than another can
+/// never be strictly better (it lands at a lower SoC), which is what makes the
+/// Pareto pruning exact; the DP checks this at every stage and prunes only then.
+fn non_increasing(jn: &[f64], node: Option<(f64, f64)>) -> bool {
+    let first_finite = jn.iter().position(|v| *v < f64::INFINITY);
+    let grid_ok = jn.windows(2).all(|w| w[1] <= w[0]);
+    let node_ok = match (node, first_finite) {
+        (Some((_, bc)), Some(i)) => bc >= jn[i],
+        _ => true,
+    };
+    grid_ok && node_ok
 }
 
 /// The boundary at stage k from the one at k+1: the candidate that reaches
@@ -297,7 +379,11 @@ fn boundary_step(p: &Problem, k: usize, next: Boundary, engine_state: bool) -> O
         }
         let better = match found {
             None => true,
-            Some((bs, bc)) => s.total_cmp(&bs).then(st.fuel_g[c].total_cmp(&st.fuel_g[bc])) == Ordering::Less,
+            Some((bs, bc)) => {
+                s.total_cmp(&bs)
+                    .then(st.fuel_g[c].total_cmp(&st.fuel_g[bc]))
+                    == Ordering::Less
+            }
         };
         if better {
             found = Some((s, c));
@@ -366,18 +452,33 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
     };
     store(&mut history, n, &jn);
     let mut jc = vec![0f64; states * m];
+    let mut pruned_stages = 0usize;
     for k in (0..n).rev() {
         let st = &p.steps[k];
         let kappa = p.battery.soc_per_amp(st.dt_s);
-        let (n_off, n_all) = (st.n_off, st.len());
         let bn = boundaries[k + 1];
         let (jn_off, jn_on) = if states == 2 {
             jn.split_at(m)
         } else {
             (&jn[..], &jn[..])
         };
-        let node_off = Boundary::node(bn, 0);
-        let node_on = Boundary::node(bn, states - 1);
+        let jn_of = [jn_off, jn_on];
+        let nodes = [Boundary::node(bn, 0), Boundary::node(bn, states - 1)];
+        let prune =
+            settings.prune && non_increasing(jn_off, nodes[0]) && non_increasing(jn_on, nodes[1]);
+        pruned_stages += usize::from(prune);
+        let full = Run::blocks(&st.fuel_g, &st.power_w, st.n_off, st.off_split, st.on_split);
+        let pa = &st.pareto;
+        let pareto = Run::blocks(&pa.fuel_g, &pa.power_w, pa.n_off, pa.off_split, pa.on_split);
+        // Least cost of engine block `b` from grid point j.
+        let block = |b: usize, j: usize| {
+            let run = if prune && full[b].low_side_free(p, &g, j, kappa) {
+                &pareto[b]
+            } else {
+                &full[b]
+            };
+            run.best(p, &g, j, kappa, jn_of[b], nodes[b])
+        };
         let (jc_off, jc_on) = jc.split_at_mut(m);
         if states == 2 {
             jc_off
@@ -387,65 +488,21 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
                 .for_each(|(ci, (o_off, o_on))| {
                     for (l, (a, b)) in o_off.iter_mut().zip(o_on.iter_mut()).enumerate() {
                         let j = ci * CHUNK + l;
-                        let off = best(
-                            p,
-                            st,
-                            0,
-                            st.off_split,
-                            n_off,
-                            &g,
-                            j,
-                            kappa,
-                            jn_off,
-                            node_off,
-                        );
-                        let on = best(
-                            p,
-                            st,
-                            n_off,
-                            st.on_split,
-                            n_all,
-                            &g,
-                            j,
-                            kappa,
-                            jn_on,
-                            node_on,
-                        );
+                        let (off, on) = (block(0, j), block(1, j));
                         *a = min(on + start_fuel, off);
                         *b = min(on, off);
                     }
                 });
         } else {
-            jc.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, o)| {
-                for (l, a) in o.iter_mut().enumerate() {
-                    let j = ci * CHUNK + l;
-                    let off = best(
-                        p,
-                        st,
-                        0,
-                        st.off_split,
-                        n_off,
-                        &g,
-                        j,
-                        kappa,
-                        jn_off,
-                        node_off,
-                    );
-                    let on = best(
-                        p,
-                        st,
-                        n_off,
-                        st.on_split,
-                        n_all,
-                        &g,
-                        j,
-                        kappa,
-                        jn_off,
-                        node_off,
-                    );
-                    *a = min(on, off);
-                }
-            });
+            jc_off
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(ci, o)| {
+                    for (l, a) in o.iter_mut().enumerate() {
+                        let j = ci * CHUNK + l;
+                        *a = min(block(0, j), block(1, j));
+                    }
+                });
         }
         boundaries[k] = bn.and_then(|b| boundary_step(p, k, b, settings.engine_state));
         std::mem::swap(&mut jn, &mut jc);
@@ -468,6 +525,7 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
         backward_s,
         forward_s: 0.0,
         state_bytes: std::mem::size_of::<f32>(),
+        pruned_stages,
         cost_to_go_g,
         path: Vec::with_capacity(n),
         soc: vec![p.soc.init],

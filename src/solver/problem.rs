@@ -131,6 +131,25 @@ pub struct SolverStep {
     pub on_split: usize,
     /// Index of each candidate in the original candidate list (the step's table).
     pub index: Vec<u16>,
+    /// The Pareto staircase of each engine block: candidates not dominated by one
+    /// with less or equal power and less or equal fuel (see the DP's pruning rule).
+    pub pareto: Block,
+}
+
+/// Candidates of a step as the DP's pruned inner loop reads them: engine-off block
+/// `0..n_off`, each block split at its first `P ≥ 0`.
+#[derive(Debug, Clone, Default)]
+pub struct Block {
+    /// Fuel over the step [g].
+    pub fuel_g: Vec<f64>,
+    /// Terminal power [W], ascending within each block.
+    pub power_w: Vec<f64>,
+    /// End of the engine-off block.
+    pub n_off: usize,
+    /// First engine-off candidate with `P ≥ 0`.
+    pub off_split: usize,
+    /// First engine-on candidate with `P ≥ 0`.
+    pub on_split: usize,
 }
 
 impl SolverStep {
@@ -154,16 +173,37 @@ impl SolverStep {
         let n_off = engine_on.iter().filter(|&&on| !on).count();
         let off_split = power[..n_off].partition_point(|&p| p < 0.0);
         let on_split = n_off + power[n_off..].partition_point(|&p| p < 0.0);
+        let fuel: Vec<f64> = order.iter().map(|&c| fuel_g[c]).collect();
+        // Staircase: in ascending power, keep a candidate only if it burns strictly
+        // less than every one before it in its block.
+        let mut pareto = Block::default();
+        for (block, (lo, hi)) in [(0, n_off), (n_off, power.len())].into_iter().enumerate() {
+            let mut least = f64::INFINITY;
+            for c in lo..hi {
+                if fuel[c] < least {
+                    least = fuel[c];
+                    pareto.fuel_g.push(fuel[c]);
+                    pareto.power_w.push(power[c]);
+                }
+            }
+            if block == 0 {
+                pareto.n_off = pareto.fuel_g.len();
+            }
+        }
+        pareto.off_split = pareto.power_w[..pareto.n_off].partition_point(|&p| p < 0.0);
+        pareto.on_split =
+            pareto.n_off + pareto.power_w[pareto.n_off..].partition_point(|&p| p < 0.0);
         SolverStep {
             t_s,
             dt_s,
             distance_m,
-            fuel_g: order.iter().map(|&c| fuel_g[c]).collect(),
+            fuel_g: fuel,
             power_w: power,
             n_off,
             off_split,
             on_split,
             index: order.iter().map(|&c| c as u16).collect(),
+            pareto,
         }
     }
 
@@ -328,7 +368,11 @@ impl Problem {
         }
         let b = &f.battery;
         let n = b.soc_breakpoints.len();
-        if n < 2 || b.soc_breakpoints.windows(2).any(|w| w[1] <= w[0] || w[1].is_nan()) {
+        if n < 2
+            || b.soc_breakpoints
+                .windows(2)
+                .any(|w| w[1] <= w[0] || w[1].is_nan())
+        {
             return Err(bad(
                 "battery.soc_breakpoints",
                 "needs ≥ 2 strictly increasing values".into(),
