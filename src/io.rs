@@ -29,7 +29,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 /// Column names of the trajectory CSV.
-pub const TRAJECTORY_COLUMNS: [&str; 22] = [
+pub const TRAJECTORY_COLUMNS: [&str; 23] = [
     "time_s",
     "distance_m",
     "speed_mps",
@@ -41,6 +41,7 @@ pub const TRAJECTORY_COLUMNS: [&str; 22] = [
     "battery_w",
     "battery_loss_w",
     "s",
+    "lambda",
     "u1",
     "u2",
     "engine_rpm",
@@ -64,7 +65,7 @@ pub fn trajectory_csv(t: &Trajectory) -> String {
         let p = t.points.get(k).copied().unwrap_or_default();
         let sval = s.s.map_or(String::new(), |x| x.to_string());
         let row = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             s.time_s,
             s.distance_m,
             s.speed_mps,
@@ -76,6 +77,7 @@ pub fn trajectory_csv(t: &Trajectory) -> String {
             s.battery_w,
             s.battery_loss_w,
             sval,
+            s.lambda.map_or(String::new(), |x| x.to_string()),
             p.u1,
             p.u2,
             rpm(p.engine_radps),

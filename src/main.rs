@@ -10,8 +10,10 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::io::{trajectory_csv, write_atomic};
 use emsbench::model::Model;
 use emsbench::sim::{self, SimOptions};
+use emsbench::solver::{self, DpSettings, DpStatus, Problem};
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::vehicle::{Vehicle, VehicleConfig, DEFAULT_VEHICLE_TOML};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// emsbench: how far is a PHEV energy-management strategy from the optimum?
 ///
@@ -49,6 +51,57 @@ enum Command {
     Settings,
     /// Run a causal strategy over a cycle and print its metrics.
     Simulate(SimulateArgs),
+    /// Compute the global optimum by dynamic programming on the SoC grid.
+    ///
+    /// State: SoC (grid over the vehicle's SoC window) and engine on/off (a start
+    /// costs fuel). The final constraint SoC_N ≥ SoC_final is handled exactly with a
+    /// boundary line; the forward pass re-optimises at the true state, and its fuel
+    /// is the one reported. Exits with status 2 when the problem is infeasible
+    /// (the JSON then carries `status` and the reason).
+    Dp(DpArgs),
+    /// Write the discretised problem of a cycle as JSON (emsbench.problem.v1, see
+    /// docs/problem-format.md) for an external solver, or for `dp --problem`.
+    Export {
+        /// Cycle (as for `simulate`).
+        #[arg(long, value_name = "NAME|FILE")]
+        cycle: String,
+        /// Vehicle file.
+        #[arg(long, value_name = "FILE")]
+        vehicle: Option<PathBuf>,
+        /// SoC grid spacing written into the file.
+        #[arg(long, default_value_t = 0.001)]
+        soc_step: f64,
+        /// Output file.
+        #[arg(short, long, value_name = "FILE")]
+        output: PathBuf,
+    },
+}
+
+#[derive(clap::Args)]
+struct DpArgs {
+    /// Cycle (as for `simulate`). Not with --problem.
+    #[arg(long, value_name = "NAME|FILE", required_unless_present = "problem")]
+    cycle: Option<String>,
+    /// Solve an exported problem file instead of building one from a cycle.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["cycle", "vehicle"])]
+    problem: Option<PathBuf>,
+    /// Vehicle file.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// SoC grid spacing (default 0.001 = 0.1 %, or the problem file's).
+    #[arg(long)]
+    soc_step: Option<f64>,
+    /// Drop the engine on/off state: start fuel is then not part of the
+    /// optimisation (it is still charged to the reported fuel).
+    #[arg(long)]
+    no_engine_state: bool,
+    /// Write the metrics and solver figures as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the optimal trajectory (with the co-state `lambda` and its ECMS
+    /// factor `s`) as CSV to FILE.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -198,6 +251,176 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+/// Peak resident memory of this process [MB], where the OS reports it.
+fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// A progress bar on stderr, hidden when stderr is not a terminal.
+fn progress_bar(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr());
+    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn dp(a: &DpArgs) -> Result<()> {
+    let started = std::time::Instant::now();
+    let (problem, native) = match (&a.problem, &a.cycle) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let mut p = Problem::from_json(&text, &path.display().to_string())?;
+            if let Some(step) = a.soc_step {
+                p.soc.step = step;
+            }
+            (p, None)
+        }
+        (None, Some(spec)) => {
+            let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+            let cycle = load_cycle(spec)?;
+            let tables = model.tables(&cycle)?;
+            let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step.unwrap_or(0.001));
+            (p, Some((model, cycle, tables)))
+        }
+        (None, None) => anyhow::bail!("give --cycle NAME|FILE or --problem FILE"),
+    };
+    let step = problem.soc.step;
+    anyhow::ensure!(
+        step > 0.0 && step <= problem.soc.max - problem.soc.min,
+        "--soc-step must lie in (0, SoC window], got {step}"
+    );
+    let settings = DpSettings {
+        soc_step: step,
+        engine_state: !a.no_engine_state,
+        ..DpSettings::default()
+    };
+    let bar = progress_bar(problem.steps.len(), "dp backward");
+    let sol = solver::solve_dp(&problem, &settings, &|done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    let pm = sol.metrics(&problem);
+    let (status, reason, infeasible_step) = match &sol.status {
+        DpStatus::Optimal => ("optimal", None, None),
+        DpStatus::Infeasible {
+            step,
+            time_s,
+            reason,
+        } => (
+            "infeasible",
+            Some(format!("{reason} (step {step}, t = {time_s:.1} s)")),
+            Some(*step),
+        ),
+    };
+    // The native path replays the optimum through the simulator for the full
+    // trajectory (operating points) and the same metrics as every strategy.
+    let mut replay = None;
+    if let (Some((model, cycle, tables)), DpStatus::Optimal) = (&native, &sol.status) {
+        let mut strat = sim::Replay::new("dp", sol.path.clone(), sol.lambda.clone(), sol.s.clone());
+        let run = sim::simulate_tables(
+            model,
+            cycle,
+            tables,
+            &mut strat,
+            &SimOptions::default(),
+            started,
+        )?;
+        replay = Some(run);
+    }
+    let evals_per_s = sol.evaluations as f64 / sol.backward_s.max(1e-12);
+    let mut out = match &replay {
+        Some(run) => serde_json::to_value(&run.metrics)?,
+        None => {
+            let mut v = serde_json::to_value(&pm)?;
+            v["cycle"] = serde_json::json!(problem.cycle);
+            v["strategy"] = serde_json::json!("dp");
+            let km = pm.distance_km;
+            v["fuel_l_per_100km"] = serde_json::json!(if km > 0.0 {
+                pm.fuel_g / problem.fuel_density_g_per_l / (km / 100.0)
+            } else {
+                0.0
+            });
+            v["fuel_corrected_g"] = serde_json::json!(pm.fuel_g);
+            v
+        }
+    };
+    out["status"] = serde_json::json!(status);
+    out["reason"] = serde_json::json!(reason);
+    out["infeasible_step"] = serde_json::json!(infeasible_step);
+    out["soc_step"] = serde_json::json!(sol.soc_step);
+    out["soc_points"] = serde_json::json!(sol.soc_points);
+    out["engine_states"] = serde_json::json!(sol.engine_states);
+    out["evaluations"] = serde_json::json!(sol.evaluations);
+    out["evaluations_per_s"] = serde_json::json!(evals_per_s);
+    out["backward_s"] = serde_json::json!(sol.backward_s);
+    out["forward_s"] = serde_json::json!(sol.forward_s);
+    out["state_bytes"] = serde_json::json!(sol.state_bytes);
+    out["pruned_stages"] = serde_json::json!(sol.pruned_stages);
+    out["cost_to_go_g"] =
+        serde_json::json!(sol.cost_to_go_g.is_finite().then_some(sol.cost_to_go_g));
+    out["peak_memory_mb"] = serde_json::json!(peak_memory_mb());
+    out["runtime_s"] = serde_json::json!(started.elapsed().as_secs_f64());
+    if let Some(p) = &a.json {
+        write_atomic(p, serde_json::to_string_pretty(&out)?.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let (Some(p), Some(run)) = (&a.csv, &replay) {
+        write_atomic(p, trajectory_csv(&run.trajectory).as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    } else if let (Some(p), Some(_)) = (&a.csv, &a.problem) {
+        anyhow::bail!(
+            "--csv needs --cycle: a problem file has no operating points to write ({})",
+            p.display()
+        );
+    }
+    println!("cycle            {}", problem.cycle);
+    println!("status           {status}");
+    if let Some(r) = &reason {
+        println!("reason           {r}");
+    }
+    if status == "optimal" {
+        println!("distance         {:.3} km", pm.distance_km);
+        println!(
+            "fuel             {:.2} g  (forward pass; grid cost-to-go {:.2} g)",
+            pm.fuel_g, sol.cost_to_go_g
+        );
+        println!(
+            "SoC final        {:.4}  (target ≥ {:.2})",
+            pm.soc_final, problem.soc.final_min
+        );
+        println!("battery loss     {:.1} kJ", pm.battery_loss_kj);
+        println!("engine starts    {}", pm.engine_starts);
+        println!("EV share         {:.1} % of distance", 100.0 * pm.ev_share);
+    }
+    println!(
+        "grid             {} SoC points × {} engine states, step {}",
+        sol.soc_points, sol.engine_states, sol.soc_step
+    );
+    println!(
+        "evaluations      {:.3e} in {:.3} s backward = {:.3e} /s; forward {:.3} s",
+        sol.evaluations as f64, sol.backward_s, evals_per_s, sol.forward_s
+    );
+    if let Some(mb) = peak_memory_mb() {
+        println!(
+            "peak memory      {mb:.0} MB ({} bytes per state and stage)",
+            sol.state_bytes
+        );
+    }
+    if status != "optimal" {
+        return Err(Infeasible.into());
+    }
+    Ok(())
+}
+
+/// Marker error: the DP problem is infeasible (exit status 2, message printed).
+#[derive(Debug, thiserror::Error)]
+#[error("the problem is infeasible (see the reason above)")]
+struct Infeasible;
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Cycles { json } => cycles(json),
@@ -221,6 +444,31 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Simulate(a) => simulate(&a),
+        Command::Dp(a) => dp(&a),
+        Command::Export {
+            cycle,
+            vehicle,
+            soc_step,
+            output,
+        } => {
+            anyhow::ensure!(
+                soc_step > 0.0 && soc_step < 1.0,
+                "--soc-step must lie in (0, 1), got {soc_step}"
+            );
+            let model = Model::new(load_vehicle(vehicle.as_deref())?);
+            let cycle = load_cycle(&cycle)?;
+            let problem = Problem::build(&model, &cycle, soc_step)?;
+            let text = serde_json::to_string(&problem.to_file())?;
+            write_atomic(&output, text.as_bytes())
+                .with_context(|| format!("cannot write {}", output.display()))?;
+            eprintln!(
+                "wrote {} ({} steps, {:.1} MB)",
+                output.display(),
+                problem.steps.len(),
+                text.len() as f64 / 1e6
+            );
+            Ok(())
+        }
     }
 }
 
@@ -228,6 +476,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<Infeasible>() => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

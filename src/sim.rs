@@ -86,6 +86,60 @@ pub trait Strategy: Send {
     fn equivalence_factor(&self) -> Option<f64> {
         None
     }
+    /// The co-state `∂J/∂SoC` [g per unit SoC] behind the last decision, if the
+    /// strategy has one (the DP's optimal path); recorded in the trajectory.
+    fn costate(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// Replays a fixed sequence of candidate indices (for example the DP's optimal
+/// path) with their co-state and equivalence factor, so that it yields a
+/// trajectory and metrics like any strategy.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    name: String,
+    path: Vec<usize>,
+    lambda: Vec<Option<f64>>,
+    s: Vec<Option<f64>>,
+    k: usize,
+}
+
+impl Replay {
+    /// A replay of `path`; `lambda` and `s` per step may be empty.
+    pub fn new(
+        name: impl Into<String>,
+        path: Vec<usize>,
+        lambda: Vec<Option<f64>>,
+        s: Vec<Option<f64>>,
+    ) -> Self {
+        Replay {
+            name: name.into(),
+            path,
+            lambda,
+            s,
+            k: 0,
+        }
+    }
+}
+
+impl Strategy for Replay {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn reset(&mut self, _trip: &TripInfo) {
+        self.k = 0;
+    }
+    fn decide(&mut self, ctx: &StepContext) -> Option<usize> {
+        self.k = ctx.k;
+        self.path.get(ctx.k).copied()
+    }
+    fn equivalence_factor(&self) -> Option<f64> {
+        self.s.get(self.k).copied().flatten()
+    }
+    fn costate(&self) -> Option<f64> {
+        self.lambda.get(self.k).copied().flatten()
+    }
 }
 
 /// The battery-feasible candidate with the least fuel (start fuel included);
@@ -147,6 +201,8 @@ pub struct Sample {
     pub battery_loss_w: f64,
     /// The strategy's equivalence factor, if any.
     pub s: Option<f64>,
+    /// The co-state `∂J/∂SoC` [g per unit SoC], if the strategy has one.
+    pub lambda: Option<f64>,
     /// Index of the applied candidate.
     pub candidate: usize,
 }
@@ -358,6 +414,7 @@ fn run(
             battery_w: table.power_w[i],
             battery_loss_w: step.loss_w,
             s,
+            lambda: strategy.costate(),
             candidate: i,
         });
         let dt = table.dt_s();
@@ -383,6 +440,7 @@ fn run(
         battery_w: 0.0,
         battery_loss_w: 0.0,
         s: None,
+        lambda: None,
         candidate: 0,
     });
     let trajectory = Trajectory {

@@ -557,7 +557,9 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
         let lam = g.slope(stage(k, state), s, Boundary::node(boundaries[k], state));
         sol.lambda.push(lam);
         sol.s.push(lam.map(|l| {
-            -l * p.fuel_lhv_j_per_g / (3600.0 * p.battery.capacity_ah * p.battery.voc.eval(s))
+            // 0 − λ, not −λ: no negative zero in the output.
+            (0.0 - l) * p.fuel_lhv_j_per_g
+                / (3600.0 * p.battery.capacity_ah * p.battery.voc.eval(s))
         }));
         let mut best: Option<(f64, usize, f64)> = None;
         for c in 0..st.len() {
@@ -626,4 +628,64 @@ fn max_reachable_final_soc(p: &Problem) -> Option<f64> {
         s = next;
     }
     Some(s)
+}
+
+/// The metrics of a DP path, from the problem's data alone (so that they exist
+/// for an imported problem too): the path is replayed with the battery step.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PathMetrics {
+    /// Distance [km].
+    pub distance_km: f64,
+    /// Fuel including start fuel [g].
+    pub fuel_g: f64,
+    /// Final SoC.
+    pub soc_final: f64,
+    /// `∫ R·i² dt` [kJ].
+    pub battery_loss_kj: f64,
+    /// `∫ |i| dt / 3600` [Ah].
+    pub ah_throughput: f64,
+    /// Engine starts.
+    pub engine_starts: usize,
+    /// Share of the distance with the engine off.
+    pub ev_share: f64,
+}
+
+impl DpSolution {
+    /// Replays the path on the problem and sums the metrics.
+    pub fn metrics(&self, p: &Problem) -> PathMetrics {
+        let (mut fuel, mut loss, mut ah, mut dist, mut ev) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut starts = 0;
+        let mut on_prev = false;
+        for (k, &c) in self.path.iter().enumerate() {
+            let st = &p.steps[k];
+            // Path entries are original candidate indices; find the solver position.
+            let pos = st
+                .index
+                .iter()
+                .position(|&i| usize::from(i) == c)
+                .unwrap_or(0);
+            let on = st.engine_on(pos);
+            if let Ok(b) = p.battery.step(self.soc[k], st.power_w[pos], st.dt_s) {
+                loss += b.loss_w * st.dt_s;
+                ah += b.current_a.abs() * st.dt_s / 3600.0;
+            }
+            let start = on && !on_prev;
+            starts += usize::from(start);
+            fuel += st.fuel_g[pos] + if start { p.engine_start_fuel_g } else { 0.0 };
+            dist += st.distance_m;
+            if !on {
+                ev += st.distance_m;
+            }
+            on_prev = on;
+        }
+        PathMetrics {
+            distance_km: dist / 1e3,
+            fuel_g: fuel,
+            soc_final: self.soc.last().copied().unwrap_or(p.soc.init),
+            battery_loss_kj: loss / 1e3,
+            ah_throughput: ah,
+            engine_starts: starts,
+            ev_share: if dist > 0.0 { ev / dist } else { 0.0 },
+        }
+    }
 }

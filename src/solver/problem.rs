@@ -86,6 +86,8 @@ pub struct ProblemFile {
     pub engine_start_fuel_g: f64,
     /// Lower heating value [J/g], to convert the co-state to an equivalence factor.
     pub fuel_lhv_j_per_g: f64,
+    /// Fuel density [g/L], for L/100 km.
+    pub fuel_density_g_per_l: f64,
     /// Steps in time order.
     pub steps: Vec<ProblemStep>,
 }
@@ -103,6 +105,8 @@ pub struct Problem {
     pub engine_start_fuel_g: f64,
     /// Lower heating value [J/g].
     pub fuel_lhv_j_per_g: f64,
+    /// Fuel density [g/L].
+    pub fuel_density_g_per_l: f64,
     /// Steps.
     pub steps: Vec<SolverStep>,
 }
@@ -291,6 +295,7 @@ impl Problem {
             battery: v.battery.clone(),
             engine_start_fuel_g: v.engine.start_fuel_g,
             fuel_lhv_j_per_g: v.engine.lhv_j_per_g,
+            fuel_density_g_per_l: v.engine.density_g_per_l,
             steps,
         }
     }
@@ -313,16 +318,30 @@ impl Problem {
             },
             engine_start_fuel_g: self.engine_start_fuel_g,
             fuel_lhv_j_per_g: self.fuel_lhv_j_per_g,
+            fuel_density_g_per_l: self.fuel_density_g_per_l,
+            // Candidates in their original (candidate-table) order, so that indices
+            // in the file are the table's.
             steps: self
                 .steps
                 .iter()
-                .map(|s| ProblemStep {
-                    t_s: s.t_s,
-                    dt_s: s.dt_s,
-                    distance_m: s.distance_m,
-                    fuel_g: s.fuel_g.clone(),
-                    power_w: s.power_w.clone(),
-                    engine_on: (0..s.len()).map(|c| s.engine_on(c)).collect(),
+                .map(|s| {
+                    let n = s.len();
+                    let (mut fuel_g, mut power_w, mut engine_on) =
+                        (vec![0.0; n], vec![0.0; n], vec![false; n]);
+                    for c in 0..n {
+                        let q = usize::from(s.index[c]);
+                        fuel_g[q] = s.fuel_g[c];
+                        power_w[q] = s.power_w[c];
+                        engine_on[q] = s.engine_on(c);
+                    }
+                    ProblemStep {
+                        t_s: s.t_s,
+                        dt_s: s.dt_s,
+                        distance_m: s.distance_m,
+                        fuel_g,
+                        power_w,
+                        engine_on,
+                    }
                 })
                 .collect(),
         }
@@ -392,6 +411,7 @@ impl Problem {
             ("battery.current_max_discharge_a", b.current_max_discharge_a),
             ("battery.current_max_charge_a", b.current_max_charge_a),
             ("fuel_lhv_j_per_g", f.fuel_lhv_j_per_g),
+            ("fuel_density_g_per_l", f.fuel_density_g_per_l),
         ] {
             if !(x.is_finite() && x > 0.0) {
                 return Err(bad(field, format!("{x} must be > 0")));
@@ -457,6 +477,7 @@ impl Problem {
             battery,
             engine_start_fuel_g: f.engine_start_fuel_g,
             fuel_lhv_j_per_g: f.fuel_lhv_j_per_g,
+            fuel_density_g_per_l: f.fuel_density_g_per_l,
             steps,
         })
     }
