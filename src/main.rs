@@ -348,6 +348,22 @@ fn dp(a: &DpArgs) -> Result<()> {
             v
         }
     };
+    if replay.is_none() && status != "optimal" {
+        // No optimum: no figures, rather than the zeros of an empty path.
+        for key in [
+            "distance_km",
+            "fuel_g",
+            "fuel_l_per_100km",
+            "fuel_corrected_g",
+            "soc_final",
+            "battery_loss_kj",
+            "ah_throughput",
+            "engine_starts",
+            "ev_share",
+        ] {
+            out[key] = serde_json::Value::Null;
+        }
+    }
     out["status"] = serde_json::json!(status);
     out["reason"] = serde_json::json!(reason);
     out["infeasible_step"] = serde_json::json!(infeasible_step);

@@ -238,3 +238,104 @@ fn bad_vehicles_fail_cleanly() {
         "cannot read the vehicle file",
     );
 }
+
+#[test]
+fn dp_writes_solver_figures_and_reports_infeasible() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("dp.json");
+    let csv = dir.path().join("dp.csv");
+    let out = emsbench(&[
+        "dp",
+        "--cycle",
+        "udds",
+        "--soc-step",
+        "0.005",
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in [
+        "fuel_g",
+        "soc_final",
+        "status",
+        "soc_step",
+        "soc_points",
+        "evaluations",
+        "evaluations_per_s",
+        "backward_s",
+        "forward_s",
+    ] {
+        assert!(!m[key].is_null(), "missing {key}");
+    }
+    assert_eq!(m["status"], "optimal");
+    let header = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    assert!(header.contains(",s,lambda,"), "{header}");
+    // Export and solve the file: the same optimum.
+    let problem = dir.path().join("p.json");
+    assert!(emsbench(&[
+        "export",
+        "--cycle",
+        "udds",
+        "--soc-step",
+        "0.005",
+        "-o",
+        problem.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let json2 = dir.path().join("dp2.json");
+    assert!(emsbench(&[
+        "dp",
+        "--problem",
+        problem.to_str().unwrap(),
+        "--json",
+        json2.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let m2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json2).unwrap()).unwrap();
+    assert_eq!(m["fuel_g"], m2["fuel_g"]);
+    // An unreachable target: status infeasible in the JSON, exit status 2.
+    let base = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
+    let v = write(
+        dir.path(),
+        "v.toml",
+        &base.replace("soc_final = 0.20", "soc_final = 0.95"),
+    );
+    let json3 = dir.path().join("dp3.json");
+    let out = emsbench(&[
+        "dp",
+        "--cycle",
+        "udds",
+        "--soc-step",
+        "0.005",
+        "--vehicle",
+        v.to_str().unwrap(),
+        "--json",
+        json3.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+    let m3: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json3).unwrap()).unwrap();
+    assert_eq!(m3["status"], "infeasible");
+    assert!(m3["reason"].as_str().unwrap().contains("cannot be reached"));
+    assert!(
+        m3["fuel_g"].is_null(),
+        "an infeasible problem has no fuel figure"
+    );
+}

@@ -1,0 +1,79 @@
+//! DP benchmarks: one backward stage at several grid sizes, and the full DP of
+//! WLTC 3b at 0.1 %, each with 1 thread and with all. Throughput is evaluations
+//! (SoC points × engine states × candidates per stage) per second.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use emsbench::{
+    cycle,
+    model::Model,
+    solver::{solve_dp, DpSettings, Problem},
+    vehicle::Vehicle,
+};
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+}
+
+fn thread_counts() -> Vec<usize> {
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if all > 1 {
+        vec![1, all]
+    } else {
+        vec![1]
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let model = Model::new(Vehicle::builtin());
+    let wltc = cycle::builtin("wltc3b").expect("built in");
+
+    // One backward stage: a one-step problem (step 1000 of WLTC 3b, an engine-on
+    // acceleration) at several grid sizes.
+    let mut g = c.benchmark_group("dp_stage");
+    for &step in &[0.004, 0.002, 0.001, 0.0005] {
+        let mut p = Problem::build(&model, &wltc, step).expect("feasible");
+        p.steps = vec![p.steps[1000].clone()];
+        p.soc.init = 0.5;
+        let settings = DpSettings {
+            soc_step: step,
+            ..DpSettings::default()
+        };
+        let evals = solve_dp(&p, &settings, &|_| {}).evaluations;
+        g.throughput(Throughput::Elements(evals));
+        for threads in thread_counts() {
+            let pool = pool(threads);
+            let id = BenchmarkId::new(
+                format!("threads{threads}"),
+                format!("{} points", ((0.85 / step).round() as usize) + 1),
+            );
+            g.bench_with_input(id, &p, |b, p| {
+                b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).cost_to_go_g))
+            });
+        }
+    }
+    g.finish();
+
+    // The full DP of WLTC 3b at 0.1 %.
+    let p = Problem::build(&model, &wltc, 0.001).expect("feasible");
+    let settings = DpSettings::default();
+    let sol = solve_dp(&p, &settings, &|_| {});
+    eprintln!("wltc3b at 0.1 %: {} evaluations per solve", sol.evaluations);
+    let mut g = c.benchmark_group("dp_full");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(sol.evaluations));
+    for threads in thread_counts() {
+        let pool = pool(threads);
+        g.bench_with_input(
+            BenchmarkId::new(format!("threads{threads}"), "wltc3b_0.1%"),
+            &p,
+            |b, p| b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).fuel_g)),
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
