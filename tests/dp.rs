@@ -48,6 +48,25 @@ fn identical_with_one_and_two_threads() {
 }
 
 #[test]
+fn simd_build_gives_the_same_bits() {
+    let model = Model::new(Vehicle::builtin());
+    let c = cycle::builtin("us06").unwrap();
+    let p = Problem::build(&model, &c, 0.002).unwrap();
+    let a = solve_dp(&p, &settings(0.002), &|_| {});
+    let b = solve_dp(
+        &p,
+        &DpSettings {
+            simd: false,
+            ..settings(0.002)
+        },
+        &|_| {},
+    );
+    assert_eq!(a.cost_to_go_g.to_bits(), b.cost_to_go_g.to_bits());
+    assert_eq!(a.fuel_g.to_bits(), b.fuel_g.to_bits());
+    assert_eq!(a.path, b.path);
+}
+
+#[test]
 fn pruning_never_changes_the_optimum() {
     let model = Model::new(Vehicle::builtin());
     for name in ["wltc3b", "us06", "artemis-urban"] {

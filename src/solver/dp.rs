@@ -42,7 +42,7 @@ use super::problem::Problem;
 use crate::vehicle::battery::current_a;
 
 /// Grid points per parallel task.
-const CHUNK: usize = 32;
+const CHUNK: usize = 64;
 
 /// Candidates per batch of the inner loop.
 const BATCH: usize = 32;
@@ -59,6 +59,8 @@ pub struct DpSettings {
     pub engine_state: bool,
     /// Skip dominated candidates where that is exact (see [`non_increasing`]).
     pub prune: bool,
+    /// Use the AVX-512 build of the inner loop where the CPU has it (same bits).
+    pub simd: bool,
 }
 
 impl Default for DpSettings {
@@ -67,6 +69,7 @@ impl Default for DpSettings {
             soc_step: 0.001,
             engine_state: true,
             prune: true,
+            simd: true,
         }
     }
 }
@@ -160,10 +163,29 @@ impl Grid {
     /// through the boundary node `(b, J_b)`.
     #[inline(always)]
     fn interp<T: Copy + Into<f64>>(&self, jn: &[T], s: f64, boundary: Option<(f64, f64)>) -> f64 {
+        let (i, w) = self.locate(s);
+        self.interp_at(jn, i, w, s, boundary)
+    }
+
+    /// Cell `i` and weight `w ∈ [0, 1]` of SoC `s` (clamped to the grid).
+    #[inline(always)]
+    fn locate(&self, s: f64) -> (usize, f64) {
         let x = (s - self.min) * self.inv_step;
         // s ≥ min is guaranteed by the battery transition; x < 0 only by rounding.
         let i = (x.max(0.0) as usize).min(self.m - 2);
-        let w = (x - i as f64).clamp(0.0, 1.0);
+        (i, (x - i as f64).clamp(0.0, 1.0))
+    }
+
+    /// [`Grid::interp`] with the cell already located.
+    #[inline(always)]
+    fn interp_at<T: Copy + Into<f64>>(
+        &self,
+        jn: &[T],
+        i: usize,
+        w: f64,
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> f64 {
         let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
         if a < f64::INFINITY && b < f64::INFINITY {
             return a + w * (b - a);
@@ -289,6 +311,8 @@ impl<'a> Run<'a> {
         // interpolation lookups.
         let mut next = [0f64; BATCH];
         let mut allowed = [false; BATCH];
+        let mut edge = [false; BATCH];
+        let mut cost = [0f64; BATCH];
         for (lo, hi, r) in [
             (0, self.split, g.r_chg[j]),
             (self.split, self.fuel_g.len(), g.r_dis[j]),
@@ -302,13 +326,40 @@ impl<'a> Run<'a> {
                     *n = s1;
                     *a = ok;
                 }
-                for ((&f, &s1), &ok) in self.fuel_g[start..end].iter().zip(&next).zip(&allowed) {
-                    let c = if ok {
-                        f + g.interp(jn, s1, node)
+                // Lookups without branches: a cell with an infinite end is
+                // masked (its arithmetic done on zeros, so no NaN arises) and
+                // settled afterwards by `interp_edge`, rarely needed.
+                let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
+                let last = lo_j.len() - 1;
+                let fuel = &self.fuel_g[start..end];
+                for l in 0..fuel.len() {
+                    let x = (next[l] - g.min) * g.inv_step;
+                    let i = (x.max(0.0) as usize).min(last);
+                    let w = (x - i as f64).clamp(0.0, 1.0);
+                    let (a, b) = (lo_j[i], hi_j[i]);
+                    let finite = (a < f64::INFINITY) & (b < f64::INFINITY);
+                    let (a0, b0) = if finite { (a, b) } else { (0.0, 0.0) };
+                    let v = a0 + w * (b0 - a0);
+                    edge[l] = allowed[l] & !finite;
+                    cost[l] = if allowed[l] & finite {
+                        fuel[l] + v
                     } else {
                         f64::INFINITY
                     };
-                    best = min(best, c);
+                }
+                for l in 0..fuel.len() {
+                    if edge[l] {
+                        let (i, w) = g.locate(next[l]);
+                        let (a, b) = (jn[i], jn[i + 1]);
+                        cost[l] = fuel[l] + g.interp_edge(a, b, i, w, next[l], node);
+                    }
+                    // NaN-free by construction (finite fuel plus a finite or +∞
+                    // cost-to-go; +∞ never meets −∞), so `<` picks the minimum
+                    // `total_cmp` would, without its integer detour in this loop.
+                    debug_assert!(!cost[l].is_nan());
+                    if cost[l] < best {
+                        best = cost[l];
+                    }
                 }
                 start = end;
             }
@@ -352,41 +403,58 @@ fn boundary_step(p: &Problem, k: usize, next: Boundary, engine_state: bool) -> O
     let st = &p.steps[k];
     let kappa = p.battery.soc_per_amp(st.dt_s);
     let mut found: Option<(f64, usize)> = None;
-    for c in 0..st.len() {
-        let pw = st.power_w[c];
-        let mut s = next.soc;
-        let mut ok = true;
-        for _ in 0..BOUNDARY_ITERATIONS {
-            let (voc, r) = p.battery.voc_r(s, pw);
-            match current_a(voc, r, pw) {
-                Some(i) => s = next.soc + i * kappa,
-                None => {
-                    ok = false;
-                    break;
+    // Within an engine block the candidates ascend in power, and the SoC from
+    // which a candidate lands on b_{k+1} rises with its power: the first one that
+    // meets the limits is the block's best (equal powers tie, least fuel wins).
+    for block in [0..st.n_off, st.n_off..st.len()] {
+        let mut hit: Option<f64> = None;
+        for c in block {
+            let pw = st.power_w[c];
+            if hit.is_some_and(|h| pw > h) {
+                break;
+            }
+            let mut s = next.soc;
+            let mut ok = true;
+            for _ in 0..BOUNDARY_ITERATIONS {
+                let (voc, r) = p.battery.voc_r(s, pw);
+                match current_a(voc, r, pw) {
+                    Some(i) => {
+                        let s_new = next.soc + i * kappa;
+                        let done = s_new.total_cmp(&s) == Ordering::Equal;
+                        s = s_new;
+                        if done {
+                            break;
+                        }
+                    }
+                    None => {
+                        ok = false;
+                        break;
+                    }
                 }
             }
-        }
-        if !ok || s > p.soc.max {
-            continue;
-        }
-        // The current limits at the boundary SoC itself.
-        let (voc, r) = p.battery.voc_r(s, pw);
-        match current_a(voc, r, pw) {
-            Some(i)
-                if i <= p.battery.current_max_discharge_a
-                    && -i <= p.battery.current_max_charge_a => {}
-            _ => continue,
-        }
-        let better = match found {
-            None => true,
-            Some((bs, bc)) => {
-                s.total_cmp(&bs)
-                    .then(st.fuel_g[c].total_cmp(&st.fuel_g[bc]))
-                    == Ordering::Less
+            if !ok || s > p.soc.max {
+                continue;
             }
-        };
-        if better {
-            found = Some((s, c));
+            // The current limits at the boundary SoC itself.
+            let (voc, r) = p.battery.voc_r(s, pw);
+            match current_a(voc, r, pw) {
+                Some(i)
+                    if i <= p.battery.current_max_discharge_a
+                        && -i <= p.battery.current_max_charge_a => {}
+                _ => continue,
+            }
+            hit = Some(pw);
+            let better = match found {
+                None => true,
+                Some((bs, bc)) => {
+                    s.total_cmp(&bs)
+                        .then(st.fuel_g[c].total_cmp(&st.fuel_g[bc]))
+                        == Ordering::Less
+                }
+            };
+            if better {
+                found = Some((s, c));
+            }
         }
     }
     let (soc, c) = found?;
@@ -405,6 +473,97 @@ fn boundary_step(p: &Problem, k: usize, next: Boundary, engine_state: bool) -> O
         st.fuel_g[c] + next.cost[next_state],
     ];
     Some(Boundary { soc, cost })
+}
+
+/// One backward stage's inputs, shared by the tasks that fill its grid points.
+struct Stage<'a> {
+    p: &'a Problem,
+    g: &'a Grid,
+    kappa: f64,
+    full: [Run<'a>; 2],
+    pareto: [Run<'a>; 2],
+    prune: bool,
+    jn: [&'a [f64]; 2],
+    nodes: [Option<(f64, f64)>; 2],
+    start_fuel: f64,
+}
+
+impl Stage<'_> {
+    /// Least cost of engine block `b` from grid point `j`.
+    #[inline(always)]
+    fn block(&self, b: usize, j: usize) -> f64 {
+        let run = if self.prune && self.full[b].low_side_free(self.p, self.g, j, self.kappa) {
+            &self.pareto[b]
+        } else {
+            &self.full[b]
+        };
+        run.best(self.p, self.g, j, self.kappa, self.jn[b], self.nodes[b])
+    }
+
+    /// `J_k` at grid points `j0..j0 + off.len()`, engine off (and on, with two
+    /// states).
+    #[inline(always)]
+    fn fill(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        match on {
+            Some(on) => {
+                for (l, (a, b)) in off.iter_mut().zip(on.iter_mut()).enumerate() {
+                    let (c_off, c_on) = (self.block(0, j0 + l), self.block(1, j0 + l));
+                    *a = min(c_on + self.start_fuel, c_off);
+                    *b = min(c_on, c_off);
+                }
+            }
+            None => {
+                for (l, a) in off.iter_mut().enumerate() {
+                    *a = min(self.block(0, j0 + l), self.block(1, j0 + l));
+                }
+            }
+        }
+    }
+
+    /// The same code compiled for AVX-512 (the batched battery transition and the
+    /// lookups vectorise 8 wide). IEEE arithmetic without fused operations gives the
+    /// same bits as the portable build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    fn fill_avx512(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        self.fill(j0, off, on)
+    }
+
+    fn run(&self, simd: bool, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: `simd` is true only when `simd_available()` detected every
+            // feature `fill_avx512` is compiled for on this CPU.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.fill_avx512(j0, off, on)
+            };
+            return;
+        }
+        let _ = simd;
+        self.fill(j0, off, on)
+    }
+}
+
+/// Whether this CPU runs [`Stage::fill_avx512`].
+fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("bmi1")
+            && std::arch::is_x86_feature_detected!("bmi2")
+            && std::arch::is_x86_feature_detected!("lzcnt")
+            && std::arch::is_x86_feature_detected!("popcnt")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Solves the problem. `progress(done)` is called after each backward stage.
@@ -453,6 +612,7 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
     store(&mut history, n, &jn);
     let mut jc = vec![0f64; states * m];
     let mut pruned_stages = 0usize;
+    let simd = settings.simd && simd_available();
     for k in (0..n).rev() {
         let st = &p.steps[k];
         let kappa = p.battery.soc_per_amp(st.dt_s);
@@ -470,14 +630,16 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
         let full = Run::blocks(&st.fuel_g, &st.power_w, st.n_off, st.off_split, st.on_split);
         let pa = &st.pareto;
         let pareto = Run::blocks(&pa.fuel_g, &pa.power_w, pa.n_off, pa.off_split, pa.on_split);
-        // Least cost of engine block `b` from grid point j.
-        let block = |b: usize, j: usize| {
-            let run = if prune && full[b].low_side_free(p, &g, j, kappa) {
-                &pareto[b]
-            } else {
-                &full[b]
-            };
-            run.best(p, &g, j, kappa, jn_of[b], nodes[b])
+        let stage = Stage {
+            p,
+            g: &g,
+            kappa,
+            full,
+            pareto,
+            prune,
+            jn: jn_of,
+            nodes,
+            start_fuel,
         };
         let (jc_off, jc_on) = jc.split_at_mut(m);
         if states == 2 {
@@ -486,23 +648,13 @@ pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> Dp
                 .zip(jc_on.par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(|(ci, (o_off, o_on))| {
-                    for (l, (a, b)) in o_off.iter_mut().zip(o_on.iter_mut()).enumerate() {
-                        let j = ci * CHUNK + l;
-                        let (off, on) = (block(0, j), block(1, j));
-                        *a = min(on + start_fuel, off);
-                        *b = min(on, off);
-                    }
+                    stage.run(simd, ci * CHUNK, o_off, Some(o_on));
                 });
         } else {
             jc_off
                 .par_chunks_mut(CHUNK)
                 .enumerate()
-                .for_each(|(ci, o)| {
-                    for (l, a) in o.iter_mut().enumerate() {
-                        let j = ci * CHUNK + l;
-                        *a = min(block(0, j), block(1, j));
-                    }
-                });
+                .for_each(|(ci, o)| stage.run(simd, ci * CHUNK, o, None));
         }
         boundaries[k] = bn.and_then(|b| boundary_step(p, k, b, settings.engine_state));
         std::mem::swap(&mut jn, &mut jc);
