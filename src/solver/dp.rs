@@ -260,6 +260,25 @@ impl Boundary {
     }
 }
 
+/// Per-task buffers of the inner loop (allocated once per task, not per call).
+struct Scratch {
+    next: [f64; BATCH],
+    allowed: [bool; BATCH],
+    edge: [bool; BATCH],
+    cost: [f64; BATCH],
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch {
+            next: [0.0; BATCH],
+            allowed: [false; BATCH],
+            edge: [false; BATCH],
+            cost: [0.0; BATCH],
+        }
+    }
+}
+
 /// One engine block of a step's candidates as the inner loop reads them: ascending
 /// power, `..split` charging (`P < 0`), `split..` discharging.
 #[derive(Clone, Copy)]
@@ -303,16 +322,19 @@ impl<'a> Run<'a> {
         kappa: f64,
         jn: &[f64],
         node: Option<(f64, f64)>,
+        scratch: &mut Scratch,
     ) -> f64 {
         let (s, voc) = (g.soc[j], g.voc[j]);
         let mut best = f64::INFINITY;
+        let Scratch {
+            next,
+            allowed,
+            edge,
+            cost,
+        } = scratch;
         // Two passes per batch: the battery transition for a batch of candidates
         // (straight-line arithmetic the compiler vectorises), then the
         // interpolation lookups.
-        let mut next = [0f64; BATCH];
-        let mut allowed = [false; BATCH];
-        let mut edge = [false; BATCH];
-        let mut cost = [0f64; BATCH];
         for (lo, hi, r) in [
             (0, self.split, g.r_chg[j]),
             (self.split, self.fuel_g.len(), g.r_dis[j]),
@@ -491,30 +513,45 @@ struct Stage<'a> {
 impl Stage<'_> {
     /// Least cost of engine block `b` from grid point `j`.
     #[inline(always)]
-    fn block(&self, b: usize, j: usize) -> f64 {
+    fn block(&self, b: usize, j: usize, scratch: &mut Scratch) -> f64 {
         let run = if self.prune && self.full[b].low_side_free(self.p, self.g, j, self.kappa) {
             &self.pareto[b]
         } else {
             &self.full[b]
         };
-        run.best(self.p, self.g, j, self.kappa, self.jn[b], self.nodes[b])
+        run.best(
+            self.p,
+            self.g,
+            j,
+            self.kappa,
+            self.jn[b],
+            self.nodes[b],
+            scratch,
+        )
     }
 
     /// `J_k` at grid points `j0..j0 + off.len()`, engine off (and on, with two
     /// states).
     #[inline(always)]
     fn fill(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        let scratch = &mut Scratch::new();
         match on {
             Some(on) => {
                 for (l, (a, b)) in off.iter_mut().zip(on.iter_mut()).enumerate() {
-                    let (c_off, c_on) = (self.block(0, j0 + l), self.block(1, j0 + l));
+                    let (c_off, c_on) = (
+                        self.block(0, j0 + l, scratch),
+                        self.block(1, j0 + l, scratch),
+                    );
                     *a = min(c_on + self.start_fuel, c_off);
                     *b = min(c_on, c_off);
                 }
             }
             None => {
                 for (l, a) in off.iter_mut().enumerate() {
-                    *a = min(self.block(0, j0 + l), self.block(1, j0 + l));
+                    *a = min(
+                        self.block(0, j0 + l, scratch),
+                        self.block(1, j0 + l, scratch),
+                    );
                 }
             }
         }
