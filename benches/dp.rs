@@ -30,12 +30,16 @@ fn bench(c: &mut Criterion) {
     let model = Model::new(Vehicle::builtin());
     let wltc = cycle::builtin("wltc3b").expect("built in");
 
-    // One backward stage: a one-step problem (step 1000 of WLTC 3b, an engine-on
-    // acceleration) at several grid sizes.
+    // One backward stage: a one-step problem made of WLTC 3b's step with the most
+    // candidates (an engine-on acceleration), at several grid sizes. The figure
+    // includes the per-solve setup (grid tables, a one-step forward pass).
     let mut g = c.benchmark_group("dp_stage");
     for &step in &[0.004, 0.002, 0.001, 0.0005] {
         let mut p = Problem::build(&model, &wltc, step).expect("feasible");
-        p.steps = vec![p.steps[1000].clone()];
+        let busiest = (0..p.steps.len())
+            .max_by_key(|&k| p.steps[k].len())
+            .expect("steps");
+        p.steps = vec![p.steps[busiest].clone()];
         p.soc.init = 0.5;
         let settings = DpSettings {
             soc_step: step,
