@@ -314,6 +314,7 @@ impl<'a> Run<'a> {
     /// power, the candidates the battery rejects sit at the ends of each half, so
     /// the loop is straight-line with predictable branches.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn best(
         &self,
         p: &Problem,
