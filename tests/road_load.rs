@@ -51,6 +51,24 @@ fn cruise_matches_hand_computed_road_load() {
 }
 
 #[test]
+fn the_first_impossible_step_is_reported_with_any_thread_count() {
+    let model = Model::new(Vehicle::builtin());
+    // Two impossible accelerations: steps 1 and 4.
+    let v = [0.0, 0.0, 100.0, 100.0, 0.0, 100.0, 100.0]
+        .map(|x: f64| x / 3.6)
+        .to_vec();
+    let c = DriveCycle::new("twice", (0..7).map(f64::from).collect(), v, None).unwrap();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let err = pool.install(|| model.tables(&c)).unwrap_err();
+        assert_eq!(err.step, 1, "{threads} threads");
+    }
+}
+
+#[test]
 fn impossible_cycle_names_step_and_shortfall() {
     let model = Model::new(Vehicle::builtin());
     // 0 → 100 km/h in 2 s needs about 0.8 MW at the wheels.

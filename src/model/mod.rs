@@ -645,9 +645,12 @@ impl Model {
     /// Candidate tables of every step, built in parallel; the first step that
     /// cannot be followed is reported.
     pub fn tables(&self, cycle: &DriveCycle) -> Result<Vec<CandidateTable>, CannotFollow> {
-        (0..cycle.steps())
+        let tables: Vec<Result<CandidateTable, CannotFollow>> = (0..cycle.steps())
             .into_par_iter()
             .map(|k| self.step_table(cycle, k))
-            .collect()
+            .collect();
+        // Sequentially, so that the reported step is the first one, whatever the
+        // thread count (a parallel collect into `Result` returns any error).
+        tables.into_iter().collect()
     }
 }
