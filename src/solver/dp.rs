@@ -315,7 +315,7 @@ impl<'a> Run<'a> {
     /// the loop is straight-line with predictable branches.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn best(
+    fn best<const SIMD: bool>(
         &self,
         p: &Problem,
         g: &Grid,
@@ -353,23 +353,32 @@ impl<'a> Run<'a> {
                 // masked (its arithmetic done on zeros, so no NaN arises) and
                 // settled afterwards by `interp_edge`, rarely needed.
                 let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
-                let last = lo_j.len() - 1;
                 let fuel = &self.fuel_g[start..end];
-                for l in 0..fuel.len() {
-                    let x = (next[l] - g.min) * g.inv_step;
-                    let i = (x.max(0.0) as usize).min(last);
-                    let w = (x - i as f64).clamp(0.0, 1.0);
-                    let (a, b) = (lo_j[i], hi_j[i]);
-                    let finite = (a < f64::INFINITY) & (b < f64::INFINITY);
-                    let (a0, b0) = if finite { (a, b) } else { (0.0, 0.0) };
-                    let v = a0 + w * (b0 - a0);
-                    edge[l] = allowed[l] & !finite;
-                    cost[l] = if allowed[l] & finite {
-                        fuel[l] + v
-                    } else {
-                        f64::INFINITY
-                    };
-                }
+                let n = fuel.len();
+                let done = if SIMD {
+                    lookups_simd(
+                        g,
+                        lo_j,
+                        hi_j,
+                        &next[..n],
+                        &allowed[..n],
+                        fuel,
+                        &mut edge[..n],
+                        &mut cost[..n],
+                    )
+                } else {
+                    0
+                };
+                lookups(
+                    g,
+                    lo_j,
+                    hi_j,
+                    &next[done..n],
+                    &allowed[done..n],
+                    &fuel[done..],
+                    &mut edge[done..n],
+                    &mut cost[done..n],
+                );
                 for l in 0..fuel.len() {
                     if edge[l] {
                         let (i, w) = g.locate(next[l]);
@@ -498,6 +507,145 @@ fn boundary_step(p: &Problem, k: usize, next: Boundary, engine_state: bool) -> O
     Some(Boundary { soc, cost })
 }
 
+/// The lookup half of the inner loop: for each candidate with next SoC `next[l]`,
+/// `cost[l] = fuel[l] + J(next[l])` when the cell's ends are finite, `+∞` when the
+/// battery rejects it; `edge[l]` marks an allowed candidate whose cell has an
+/// infinite end (settled by [`Grid::interp_edge`]). No branches, no NaN: a masked
+/// cell's arithmetic runs on zeros. `lo[i] = J[i]`, `hi[i] = J[i+1]`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn lookups(
+    g: &Grid,
+    lo: &[f64],
+    hi: &[f64],
+    next: &[f64],
+    allowed: &[bool],
+    fuel: &[f64],
+    edge: &mut [bool],
+    cost: &mut [f64],
+) {
+    let last = lo.len() - 1;
+    for l in 0..fuel.len() {
+        let x = (next[l] - g.min) * g.inv_step;
+        let i = (x.max(0.0) as usize).min(last);
+        let w = (x - i as f64).clamp(0.0, 1.0);
+        let (a, b) = (lo[i], hi[i]);
+        let finite = (a < f64::INFINITY) & (b < f64::INFINITY);
+        let (a0, b0) = if finite { (a, b) } else { (0.0, 0.0) };
+        let v = a0 + w * (b0 - a0);
+        edge[l] = allowed[l] & !finite;
+        cost[l] = if allowed[l] & finite {
+            fuel[l] + v
+        } else {
+            f64::INFINITY
+        };
+    }
+}
+
+/// [`lookups`] eight candidates at a time with AVX-512 gathers; returns how many
+/// candidates it did (a multiple of 8), leaving the rest to [`lookups`]. Every
+/// operation is the scalar one lane-wise (truncating conversion, separate multiply
+/// and add), so the results are the same bits.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn lookups_simd(
+    g: &Grid,
+    lo: &[f64],
+    hi: &[f64],
+    next: &[f64],
+    allowed: &[bool],
+    fuel: &[f64],
+    edge: &mut [bool],
+    cost: &mut [f64],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: called only with SIMD = true, i.e. from `Stage::fill_avx512`,
+        // which runs only when `simd_available()` found AVX-512F/DQ on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            lookups_avx512(g, lo, hi, next, allowed, fuel, edge, cost)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (g, lo, hi, next, allowed, fuel, edge, cost);
+        0
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+#[allow(unsafe_code, clippy::too_many_arguments)]
+unsafe fn lookups_avx512(
+    g: &Grid,
+    lo: &[f64],
+    hi: &[f64],
+    next: &[f64],
+    allowed: &[bool],
+    fuel: &[f64],
+    edge: &mut [bool],
+    cost: &mut [f64],
+) -> usize {
+    use std::arch::x86_64::*;
+    let n = fuel
+        .len()
+        .min(next.len())
+        .min(allowed.len())
+        .min(edge.len())
+        .min(cost.len());
+    let last = lo.len().min(hi.len()) - 1;
+    let (vmin, vinv) = (_mm512_set1_pd(g.min), _mm512_set1_pd(g.inv_step));
+    let (zero, one, inf) = (
+        _mm512_setzero_pd(),
+        _mm512_set1_pd(1.0),
+        _mm512_set1_pd(f64::INFINITY),
+    );
+    let vlast = _mm512_set1_epi64(last as i64);
+    let mut l = 0;
+    while l + 8 <= n {
+        // SAFETY: l + 8 ≤ n bounds every load and store below; the gather indices
+        // are clamped to `last`, inside both `lo` and `hi`.
+        let (s1, f) = unsafe {
+            (
+                _mm512_loadu_pd(next.as_ptr().add(l)),
+                _mm512_loadu_pd(fuel.as_ptr().add(l)),
+            )
+        };
+        let x = _mm512_mul_pd(_mm512_sub_pd(s1, vmin), vinv);
+        let i = _mm512_min_epu64(_mm512_cvttpd_epu64(_mm512_max_pd(x, zero)), vlast);
+        let w = _mm512_min_pd(
+            _mm512_max_pd(_mm512_sub_pd(x, _mm512_cvtepu64_pd(i)), zero),
+            one,
+        );
+        let (a, b) = unsafe {
+            (
+                _mm512_i64gather_pd::<8>(i, lo.as_ptr()),
+                _mm512_i64gather_pd::<8>(i, hi.as_ptr()),
+            )
+        };
+        let finite =
+            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, inf) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, inf);
+        let (a0, b0) = (
+            _mm512_maskz_mov_pd(finite, a),
+            _mm512_maskz_mov_pd(finite, b),
+        );
+        let v = _mm512_add_pd(a0, _mm512_mul_pd(w, _mm512_sub_pd(b0, a0)));
+        let mut ok: u8 = 0;
+        for t in 0..8 {
+            ok |= u8::from(allowed[l + t]) << t;
+        }
+        let c = _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v));
+        unsafe { _mm512_storeu_pd(cost.as_mut_ptr().add(l), c) };
+        let e = ok & !finite;
+        for t in 0..8 {
+            edge[l + t] = (e >> t) & 1 == 1;
+        }
+        l += 8;
+    }
+    l
+}
+
 /// One backward stage's inputs, shared by the tasks that fill its grid points.
 struct Stage<'a> {
     p: &'a Problem,
@@ -514,13 +662,13 @@ struct Stage<'a> {
 impl Stage<'_> {
     /// Least cost of engine block `b` from grid point `j`.
     #[inline(always)]
-    fn block(&self, b: usize, j: usize, scratch: &mut Scratch) -> f64 {
+    fn block<const SIMD: bool>(&self, b: usize, j: usize, scratch: &mut Scratch) -> f64 {
         let run = if self.prune && self.full[b].low_side_free(self.p, self.g, j, self.kappa) {
             &self.pareto[b]
         } else {
             &self.full[b]
         };
-        run.best(
+        run.best::<SIMD>(
             self.p,
             self.g,
             j,
@@ -534,14 +682,14 @@ impl Stage<'_> {
     /// `J_k` at grid points `j0..j0 + off.len()`, engine off (and on, with two
     /// states).
     #[inline(always)]
-    fn fill(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+    fn fill<const SIMD: bool>(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
         let scratch = &mut Scratch::new();
         match on {
             Some(on) => {
                 for (l, (a, b)) in off.iter_mut().zip(on.iter_mut()).enumerate() {
                     let (c_off, c_on) = (
-                        self.block(0, j0 + l, scratch),
-                        self.block(1, j0 + l, scratch),
+                        self.block::<SIMD>(0, j0 + l, scratch),
+                        self.block::<SIMD>(1, j0 + l, scratch),
                     );
                     *a = min(c_on + self.start_fuel, c_off);
                     *b = min(c_on, c_off);
@@ -550,8 +698,8 @@ impl Stage<'_> {
             None => {
                 for (l, a) in off.iter_mut().enumerate() {
                     *a = min(
-                        self.block(0, j0 + l, scratch),
-                        self.block(1, j0 + l, scratch),
+                        self.block::<SIMD>(0, j0 + l, scratch),
+                        self.block::<SIMD>(1, j0 + l, scratch),
                     );
                 }
             }
@@ -564,7 +712,7 @@ impl Stage<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
     fn fill_avx512(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
-        self.fill(j0, off, on)
+        self.fill::<true>(j0, off, on)
     }
 
     fn run(&self, simd: bool, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
@@ -579,7 +727,7 @@ impl Stage<'_> {
             return;
         }
         let _ = simd;
-        self.fill(j0, off, on)
+        self.fill::<false>(j0, off, on)
     }
 }
 
