@@ -418,7 +418,7 @@ impl VehicleConfig {
         if (steps - steps.round()).abs() > 1e-9 {
             return Err(v.invalid("control.u1_step", format!("1/u1_step must be a whole number so that u1 = 0 and 1 are on the grid (1/{} = {steps})", k.u1_step)));
         }
-        if k.isg_levels == 0 || k.isg_levels % 2 == 0 {
+        if k.isg_levels == 0 || k.isg_levels.is_multiple_of(2) {
             return Err(v.invalid(
                 "control.isg_levels",
                 format!(
