@@ -155,10 +155,6 @@ pub struct PreparedStep {
     aux_w: f64,
     lhv_j_per_g: f64,
     driveline_eff: f64,
-    em_max_radps: f64,
-    em_torque_limit_nm: f64,
-    em_ratio: f64,
-    em_eff: f64,
 }
 
 /// The candidates of one step: parallel arrays, one entry per allowed control.
@@ -294,29 +290,6 @@ impl PreparedStep {
     fn driveline_loss(&self, crank_torque_nm: f64) -> f64 {
         // Traction only: the front axle never brakes in this model.
         crank_torque_nm * self.crank_radps * (1.0 - self.driveline_eff)
-    }
-
-    /// Largest wheel power the powertrain can give in this step [W]: engine at full
-    /// load with full ISG assist plus the motor at its limit.
-    pub fn available_wheel_w(&self) -> f64 {
-        let w = self.demand.wheel_radps;
-        let front = if self.engine_ok {
-            let assist = self
-                .isg
-                .last()
-                .copied()
-                .flatten()
-                .map_or(0.0, |l| l.crank_torque_nm.max(0.0));
-            (self.full_load_nm + assist) * self.crank_radps * self.driveline_eff
-        } else {
-            0.0
-        };
-        let rear = if self.em_radps <= self.em_max_radps {
-            self.em_torque_limit_nm * self.em_ratio * self.em_eff * w
-        } else {
-            0.0
-        };
-        front + rear
     }
 }
 
@@ -542,10 +515,6 @@ impl Model {
         step.aux_w = v.battery.aux_power_w;
         step.lhv_j_per_g = v.engine.lhv_j_per_g;
         step.driveline_eff = eta_d;
-        step.em_max_radps = em.max_radps;
-        step.em_torque_limit_nm = em_limit;
-        step.em_ratio = em.ratio;
-        step.em_eff = em.efficiency;
     }
 
     /// The candidate table of a prepared step: first the engine-off candidates,
@@ -609,7 +578,7 @@ impl Model {
         }
         if table.is_empty() {
             let d = &table.step.demand;
-            let available = table.step.available_wheel_w();
+            let available = self.available_wheel_w(&table.step);
             return Err(CannotFollow {
                 step: k,
                 time_s,
@@ -635,6 +604,30 @@ impl Model {
             &mut table.step,
         );
         self.fill_candidates(table, k, cycle.time_s[k])
+    }
+
+    /// Largest wheel power the powertrain can give in a step [W]: engine at full
+    /// load with full ISG assist plus the motor at its limit (for the shortfall of
+    /// a step that cannot be followed).
+    pub fn available_wheel_w(&self, step: &PreparedStep) -> f64 {
+        let em = &self.vehicle.motor;
+        let front = if step.engine_ok {
+            let assist = step
+                .isg
+                .last()
+                .copied()
+                .flatten()
+                .map_or(0.0, |l| l.crank_torque_nm.max(0.0));
+            (step.full_load_nm + assist) * step.crank_radps * step.driveline_eff
+        } else {
+            0.0
+        };
+        let rear = if step.em_radps <= em.max_radps {
+            em.torque_limit(step.em_radps) * em.ratio * em.efficiency * step.demand.wheel_radps
+        } else {
+            0.0
+        };
+        front + rear
     }
 
     /// Candidate table of step `k` of a cycle.

@@ -81,11 +81,17 @@ pub struct Battery {
 /// kernel calls it too.
 #[inline(always)]
 pub fn current_a(voc_v: f64, r_ohm: f64, p_w: f64) -> Option<f64> {
+    let (disc, i) = current_unchecked(voc_v, r_ohm, p_w);
+    (disc >= 0.0).then_some(i)
+}
+
+/// The discriminant `Voc² − 4RP` and the current, computed without a branch; the
+/// current is meaningful only when the discriminant is ≥ 0. Shared by
+/// [`current_a`] and [`Battery::transition_unchecked`].
+#[inline(always)]
+fn current_unchecked(voc_v: f64, r_ohm: f64, p_w: f64) -> (f64, f64) {
     let disc = voc_v * voc_v - 4.0 * r_ohm * p_w;
-    if disc < 0.0 {
-        return None;
-    }
-    Some(2.0 * p_w / (voc_v + disc.sqrt()))
+    (disc, 2.0 * p_w / (voc_v + disc.max(0.0).sqrt()))
 }
 
 impl Battery {
@@ -166,8 +172,7 @@ impl Battery {
         p_w: f64,
         soc_per_amp: f64,
     ) -> (f64, f64, bool) {
-        let disc = voc_v * voc_v - 4.0 * r_ohm * p_w;
-        let current_a = 2.0 * p_w / (voc_v + disc.max(0.0).sqrt());
+        let (disc, current_a) = current_unchecked(voc_v, r_ohm, p_w);
         let soc_next = soc - current_a * soc_per_amp;
         let allowed = (disc >= 0.0)
             & (current_a <= self.current_max_discharge_a)
