@@ -10,7 +10,7 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::io::{trajectory_csv, write_atomic};
 use emsbench::model::Model;
 use emsbench::sim::{self, SimOptions};
-use emsbench::solver::{self, DpSettings, DpStatus, Problem};
+use emsbench::solver::{self, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem};
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::vehicle::{Vehicle, VehicleConfig, DEFAULT_VEHICLE_TOML};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -59,6 +59,16 @@ enum Command {
     /// is the one reported. Exits with status 2 when the problem is infeasible
     /// (the JSON then carries `status` and the reason).
     Dp(DpArgs),
+    /// Find the optimal co-state by Pontryagin shooting (constant co-state by
+    /// default) and run its solution.
+    ///
+    /// Per step the Hamiltonian (fuel + start fuel + s·P_chem/Q_lhv, plus the
+    /// engine-state co-state) is minimised over the same candidate table as every
+    /// other strategy; s0 is bracketed and refined (Illinois regula falsi) until
+    /// SoC_N meets the target. Status: optimal, inactive (s0 = 0 already ends above
+    /// the target: the trip is within the electric range), unreachable (exit
+    /// status 2), iteration_limit.
+    Pmp(PmpArgs),
     /// Write the discretised problem of a cycle as JSON (emsbench.problem.v1, see
     /// docs/problem-format.md) for an external solver, or for `dp --problem`.
     Export {
@@ -105,6 +115,29 @@ struct DpArgs {
 }
 
 #[derive(clap::Args)]
+struct PmpArgs {
+    /// Cycle (as for `simulate`).
+    #[arg(long, value_name = "NAME|FILE")]
+    cycle: String,
+    /// Vehicle file.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Integrate the SoC-dependent co-state (λ̇ = −∂H/∂SoC) instead of a constant one.
+    #[arg(long)]
+    dynamic_costate: bool,
+    /// Book the start fuel myopically (no engine-state co-state): the pure
+    /// Hamiltonian policy that `ecms-const --s s0` reproduces without its heuristics.
+    #[arg(long)]
+    no_engine_costate: bool,
+    /// Write the metrics and shooting figures as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the trajectory (with s and λ) as CSV to FILE.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
 struct SimulateArgs {
     /// A built-in cycle or trip (see `emsbench cycles`), a CSV file with
     /// `time_s,speed_mps[,grade]`, `time_s,speed_kmh[,grade]` or FASTSim's
@@ -112,9 +145,13 @@ struct SimulateArgs {
     /// `udds+hwfet` or `nedc*8`.
     #[arg(long, value_name = "NAME|FILE")]
     cycle: String,
-    /// Strategy: rule-cdcs.
+    /// Strategy: rule-cdcs, ecms-blended, ecms-cdcs, ecms-const (needs --s), aecms,
+    /// or pmp (the Pontryagin solution found by shooting, run as a trajectory).
     #[arg(long, default_value = "rule-cdcs")]
     strategy: String,
+    /// Equivalence factor of `ecms-const`.
+    #[arg(long, value_name = "VALUE")]
+    s: Option<f64>,
     /// Vehicle file (TOML; `emsbench vehicle` prints the default).
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
@@ -198,7 +235,6 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         }
         None => StrategySettings::default(),
     };
-    let mut strat = strategy::build(&a.strategy, &settings).map_err(anyhow::Error::msg)?;
     if let Some(km) = a.trip_km {
         anyhow::ensure!(
             km.is_finite() && km > 0.0,
@@ -210,8 +246,22 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         ..SimOptions::default()
     };
     let model = Model::new(vehicle);
-    let run = sim::simulate(&model, &cycle, strat.as_mut(), &opts)
-        .with_context(|| format!("simulating `{}` on `{}`", a.strategy, cycle.name))?;
+    let run = if a.strategy == "pmp" {
+        let tables = model.tables(&cycle)?;
+        let sol = solver::shoot_pmp(&model, &cycle, &tables, &PmpSettings::default(), &opts)
+            .with_context(|| format!("PMP shooting on `{}`", cycle.name))?;
+        println!(
+            "pmp              s0 = {:.4}, status {}, {} iterations",
+            sol.s0,
+            sol.status.as_str(),
+            sol.iterations
+        );
+        sol.run
+    } else {
+        let mut strat = strategy::build(&a.strategy, &settings, a.s).map_err(anyhow::Error::msg)?;
+        sim::simulate(&model, &cycle, strat.as_mut(), &opts)
+            .with_context(|| format!("simulating `{}` on `{}`", a.strategy, cycle.name))?
+    };
     let m = &run.metrics;
     println!("cycle            {}", m.cycle);
     println!("strategy         {}", m.strategy);
@@ -432,7 +482,75 @@ fn dp(a: &DpArgs) -> Result<()> {
     Ok(())
 }
 
-/// Marker error: the DP problem is infeasible (exit status 2, message printed).
+fn pmp(a: &PmpArgs) -> Result<()> {
+    let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+    let cycle = load_cycle(&a.cycle)?;
+    let tables = model.tables(&cycle)?;
+    let settings = PmpSettings {
+        dynamic_costate: a.dynamic_costate,
+        engine_costate: !a.no_engine_costate,
+        ..PmpSettings::default()
+    };
+    let sol = solver::shoot_pmp(&model, &cycle, &tables, &settings, &SimOptions::default())
+        .with_context(|| format!("PMP shooting on `{}`", cycle.name))?;
+    let m = &sol.run.metrics;
+    let mut out = serde_json::to_value(m)?;
+    out["status"] = serde_json::json!(sol.status.as_str());
+    out["lambda0"] = serde_json::json!(sol.lambda0);
+    out["s0"] = serde_json::json!(sol.s0);
+    out["iterations"] = serde_json::json!(sol.iterations);
+    out["switch_step"] = serde_json::json!(sol.switch_step);
+    out["dynamic_costate"] = serde_json::json!(a.dynamic_costate);
+    out["engine_costate"] = serde_json::json!(!a.no_engine_costate);
+    out["solve_s"] = serde_json::json!(sol.solve_s);
+    out["shooting"] = serde_json::json!(sol
+        .history
+        .iter()
+        .map(|&(s0, soc)| serde_json::json!({"s0": s0, "soc_final": soc}))
+        .collect::<Vec<_>>());
+    if let Some(p) = &a.json {
+        write_atomic(p, serde_json::to_string_pretty(&out)?.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(p) = &a.csv {
+        write_atomic(p, trajectory_csv(&sol.run.trajectory).as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    println!("cycle            {}", m.cycle);
+    println!("status           {}", sol.status.as_str());
+    println!(
+        "s0               {:.5}  (λ0 = {:.1} g per unit SoC)",
+        sol.s0, sol.lambda0
+    );
+    println!(
+        "iterations       {} simulations in {:.3} s{}",
+        sol.iterations,
+        sol.solve_s,
+        sol.switch_step
+            .map_or(String::new(), |k| format!(" (mixed at step {k})"))
+    );
+    println!(
+        "fuel             {:.2} g  ({:.3} L/100 km), corrected {:.2} g",
+        m.fuel_g, m.fuel_l_per_100km, m.fuel_corrected_g
+    );
+    println!(
+        "SoC final        {:.4}  (target ≥ {:.2})",
+        m.soc_final, m.soc_target
+    );
+    println!("battery loss     {:.1} kJ", m.battery_loss_kj);
+    println!("engine starts    {}", m.engine_starts);
+    if let PmpStatus::Unreachable { soc_final } = sol.status {
+        eprintln!(
+            "error: no s0 up to {} reaches the SoC target {:.3}: at that s0 the trip ends at {soc_final:.4}",
+            settings.s_max, m.soc_target
+        );
+        return Err(Infeasible.into());
+    }
+    Ok(())
+}
+
+/// Marker error: the problem is infeasible or the target unreachable (exit
+/// status 2, message printed).
 #[derive(Debug, thiserror::Error)]
 #[error("the problem is infeasible (see the reason above)")]
 struct Infeasible;
@@ -461,6 +579,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Simulate(a) => simulate(&a),
         Command::Dp(a) => dp(&a),
+        Command::Pmp(a) => pmp(&a),
         Command::Export {
             cycle,
             vehicle,

@@ -12,7 +12,7 @@ pub mod battery;
 mod config;
 pub mod table;
 
-pub use battery::{Battery, BatteryLimit, BatteryStep};
+pub use battery::{current_a, Battery, BatteryLimit, BatteryStep};
 pub use config::{
     BatteryConfig, ChassisConfig, ControlConfig, EngineConfig, GearboxConfig, MachineConfig,
     MapConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
