@@ -32,10 +32,12 @@
 //! assert!(run.metrics.soc_final < 0.9);
 //! ```
 
+pub mod analysis;
 pub mod cycle;
 pub mod error;
 pub mod io;
 pub mod model;
+pub mod plot;
 pub mod sim;
 pub mod solver;
 pub mod strategy;

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+use emsbench::analysis::{self, SweepSettings};
 use emsbench::cycle::{self, DriveCycle};
 use emsbench::io::{trajectory_csv, write_atomic};
 use emsbench::model::Model;
@@ -69,6 +70,10 @@ enum Command {
     /// the target: the trip is within the electric range), unreachable (exit
     /// status 2), iteration_limit.
     Pmp(PmpArgs),
+    /// The equivalence-factor sweep: constant-s ECMS runs give (battery energy,
+    /// fuel energy) points; the slopes of the charging and discharging lines give
+    /// s_dis and s_chg, and s_sustain = (s_dis + s_chg)/2 (thesis fig. 4.2).
+    Sweep(SweepArgs),
     /// Write the discretised problem of a cycle as JSON (emsbench.problem.v1, see
     /// docs/problem-format.md) for an external solver, or for `dp --problem`.
     Export {
@@ -135,6 +140,37 @@ struct PmpArgs {
     /// Write the trajectory (with s and λ) as CSV to FILE.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Cycle (as for `simulate`); the thesis swept NEDC.
+    #[arg(long, value_name = "NAME|FILE", default_value = "nedc")]
+    cycle: String,
+    /// Vehicle file.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Strategy settings file (the ECMS start penalty and minimum on-time apply).
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
+    /// Smallest s.
+    #[arg(long, default_value_t = 1.0)]
+    s_min: f64,
+    /// Largest s.
+    #[arg(long, default_value_t = 4.5)]
+    s_max: f64,
+    /// Spacing of s.
+    #[arg(long, default_value_t = 0.05)]
+    s_step: f64,
+    /// Initial SoC of every run (default SoC_final + 0.15).
+    #[arg(long)]
+    soc_start: Option<f64>,
+    /// Write the factors, fits and points as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Draw the points and the two lines as PNG to FILE.
+    #[arg(long, value_name = "FILE")]
+    png: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -223,10 +259,8 @@ fn cycles(json: bool) -> Result<()> {
     Ok(())
 }
 
-fn simulate(a: &SimulateArgs) -> Result<()> {
-    let vehicle = load_vehicle(a.vehicle.as_deref())?;
-    let cycle = load_cycle(&a.cycle)?;
-    let settings = match &a.settings {
+fn load_settings(path: Option<&Path>) -> Result<StrategySettings> {
+    Ok(match path {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read {}", p.display()))?;
@@ -234,7 +268,54 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
                 .map_err(anyhow::Error::msg)?
         }
         None => StrategySettings::default(),
+    })
+}
+
+fn sweep(a: &SweepArgs) -> Result<()> {
+    let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+    let cycle = load_cycle(&a.cycle)?;
+    let settings = load_settings(a.settings.as_deref())?;
+    let tables = model.tables(&cycle)?;
+    let range = SweepSettings {
+        s_min: a.s_min,
+        s_max: a.s_max,
+        s_step: a.s_step,
+        soc_start: a.soc_start,
     };
+    let r = analysis::sweep(&model, &cycle, &tables, &settings.ecms, &range)?;
+    println!(
+        "cycle            {}  ({} runs from SoC {:.2})",
+        r.cycle,
+        r.points.len(),
+        r.soc_start
+    );
+    println!(
+        "s_dis            {:.4}  (charging runs' line: {} points, RMS {:.4} MJ)",
+        r.s_dis, r.charging.points, r.charging.rms_mj
+    );
+    println!(
+        "s_chg            {:.4}  (discharging runs' line: {} points, RMS {:.4} MJ)",
+        r.s_chg, r.discharging.points, r.discharging.rms_mj
+    );
+    println!("s_sustain        {:.4}  ((s_dis + s_chg)/2)", r.s_sustain);
+    if let Some(s) = r.s_neutral {
+        println!("s_neutral        {s:.4}  (charge-neutral run)");
+    }
+    if let Some(p) = &a.json {
+        write_atomic(p, serde_json::to_string_pretty(&r)?.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(p) = &a.png {
+        emsbench::plot::sweep_chart(&r, p)
+            .with_context(|| format!("cannot draw {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn simulate(a: &SimulateArgs) -> Result<()> {
+    let vehicle = load_vehicle(a.vehicle.as_deref())?;
+    let cycle = load_cycle(&a.cycle)?;
+    let settings = load_settings(a.settings.as_deref())?;
     if let Some(km) = a.trip_km {
         anyhow::ensure!(
             km.is_finite() && km > 0.0,
@@ -580,6 +661,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Dp(a) => dp(&a),
         Command::Pmp(a) => pmp(&a),
+        Command::Sweep(a) => sweep(&a),
         Command::Export {
             cycle,
             vehicle,

@@ -155,22 +155,37 @@ pub fn least_fuel_feasible(ctx: &StepContext) -> Option<usize> {
         })
 }
 
+/// Default equivalence factor of the final-SoC correction: `s_dis` of the sweep
+/// on NEDC (`emsbench sweep --cycle nedc`), rounded; a test checks it against the
+/// sweep. A charge deficit at the end must be put back, and `s_dis` is what
+/// charging costs in fuel per joule of chemical energy.
+///
+/// The thesis used each strategy's mean `s̄` instead. That mean says nothing about
+/// what missing charge is worth at the end: a CDCS controller's `s` is near 0 over
+/// its depleting phase, so its `s̄` would bill a deficit at a fraction of its
+/// cost, and a strategy could beat the DP optimum by ending low (measured: ecms-cdcs
+/// 0.5 % below DP on trip2 with `s̄`). One price for all keeps the scoring fair
+/// and `DP ≤ strategy` sound (the DP's own final `s` on the trips is 2.6–2.7).
+pub const S_CORRECTION: f64 = 3.137;
+
 /// Settings of a simulation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimOptions {
-    /// Equivalence factor for the final-SoC fuel correction of strategies that have
-    /// none of their own. Default 2.3: the thesis's charge-sustaining value, until
-    /// the equivalence-factor sweep supplies this model's own.
+    /// Equivalence factor of the final-SoC fuel correction, the same for every
+    /// strategy (see [`corrected_fuel_g`]). Default [`S_CORRECTION`].
     pub s_correction: f64,
     /// Overrides the cycle's estimated distance [m].
     pub estimated_distance_m: Option<f64>,
+    /// Overrides the vehicle's initial SoC (the sweep starts mid-window).
+    pub soc_init: Option<f64>,
 }
 
 impl Default for SimOptions {
     fn default() -> Self {
         SimOptions {
-            s_correction: 2.3,
+            s_correction: S_CORRECTION,
             estimated_distance_m: None,
+            soc_init: None,
         }
     }
 }
@@ -239,6 +254,8 @@ pub struct Metrics {
     pub fuel_corrected_g: f64,
     /// Equivalence factor used for the correction.
     pub s_correction: f64,
+    /// Mean of the strategy's own equivalence factor over the steps, if it has one.
+    pub s_mean: Option<f64>,
     /// SoC at the end.
     pub soc_final: f64,
     /// The SoC target.
@@ -257,8 +274,9 @@ pub struct Metrics {
     pub runtime_s: f64,
 }
 
-/// Fuel corrected for the final SoC (thesis eq. 6.6, one-sided):
-/// `m_corr = m − s̄ · min(ΔSoC, 0) · 3600·Q·V_end / Q_lhv`, `ΔSoC = SoC_N − SoC_target`.
+/// Fuel corrected for the final SoC (thesis eq. 6.6, one-sided, one price):
+/// `m_corr = m − s · min(ΔSoC, 0) · 3600·Q·V_end / Q_lhv`, `ΔSoC = SoC_N − SoC_target`,
+/// with `s` = [`SimOptions::s_correction`] for every strategy.
 ///
 /// Ending below the target means battery energy was borrowed and must be paid back
 /// in fuel at the equivalence factor. Ending above it earns no credit: in the
@@ -345,7 +363,7 @@ fn run(
         estimated_distance_m: opts
             .estimated_distance_m
             .unwrap_or(cycle.estimated_distance_m),
-        soc_init: v.config.battery.soc_init,
+        soc_init: opts.soc_init.unwrap_or(v.config.battery.soc_init),
         soc_final: v.config.battery.soc_final,
     };
     strategy.reset(&trip);
@@ -449,20 +467,16 @@ fn run(
         battery,
         starts,
     };
-    let s_bar = if s_count > 0 {
-        s_sum / s_count as f64
-    } else {
-        opts.s_correction
-    };
-    let metrics = metrics(
+    let mut metrics = metrics(
         model,
         cycle,
         strategy.name(),
         &trajectory,
-        s_bar,
+        opts.s_correction,
         depleted_at,
         started.elapsed().as_secs_f64(),
     );
+    metrics.s_mean = (s_count > 0).then(|| s_sum / s_count as f64);
     Ok(SimResult {
         trajectory,
         metrics,
@@ -529,6 +543,7 @@ pub fn metrics(
             e.lhv_j_per_g,
         ),
         s_correction,
+        s_mean: None,
         soc_final,
         soc_target,
         battery_loss_kj: loss_j / 1e3,

@@ -49,18 +49,23 @@ pub struct EcmsSettings {
     /// (`emsbench sweep --cycle nedc`), rounded to two decimals; a test checks that
     /// it still matches the sweep.
     pub s_sustain: f64,
-    /// Feedback gain while sustaining.
+    /// Feedback gain while sustaining (2: a 1 % deficit raises `s` by a third,
+    /// enough to reach the charge-neutral `s` of the sweep, 3.8 on NEDC).
     pub k_sustain: f64,
     /// `s0` of the blended mode (before the estimated distance is reached).
     /// Default: the sweep's `s_chg` on NEDC (rounded): the value at which using the
     /// battery is favoured over charging it, as wanted while depleting.
     pub s_blended: f64,
-    /// Feedback gain of the blended mode.
+    /// Feedback gain of the blended mode (0.5: of 0.25, 0.5, 1 and 3 on trips 1–8,
+    /// the best fuel without ending far below the target).
     pub k_blended: f64,
     /// `s0` of the CDCS mode while depleting (the feedback is saturated there, as the
-    /// reference is SoC_final).
+    /// reference is SoC_final). Default: the sweep's `s_chg`, as for blended.
     pub s_depleting: f64,
-    /// Feedback gain of the CDCS mode while depleting.
+    /// Feedback gain of the CDCS mode while depleting (0.01: the saturated
+    /// feedback, tan ≈ −100, takes `s` to ≈ 0, so the battery drives whenever it
+    /// can, the charge-depleting behaviour; 0.005, which halves `s0`, gave within
+    /// 0.3 % the same fuel on trips 1–8).
     pub k_depleting: f64,
     /// Lower bound of `s`.
     pub s_min: f64,
@@ -75,22 +80,24 @@ pub struct EcmsSettings {
     pub start_penalty_speed_kmh: f64,
     /// Minimum engine on-time [s] (thesis: 4).
     pub min_on_time_s: f64,
-    /// Adaptive ECMS: initial `s`.
+    /// Adaptive ECMS: initial `s` (the sweep's `s_chg`).
     pub aecms_s_init: f64,
-    /// Adaptive ECMS: proportional gain [per unit SoC error].
+    /// Adaptive ECMS: proportional gain [per unit SoC error] (10: 1 % error moves
+    /// `s` by 0.1).
     pub aecms_kp: f64,
-    /// Adaptive ECMS: integral gain [per unit SoC error and second].
+    /// Adaptive ECMS: integral gain [per unit SoC error and second] (0.02: 1 %
+    /// held for 500 s moves `s` by another 0.1).
     pub aecms_ki: f64,
 }
 
 impl Default for EcmsSettings {
     fn default() -> Self {
         EcmsSettings {
-            s_sustain: 2.5,
+            s_sustain: 2.91,
             k_sustain: 2.0,
-            s_blended: 2.2,
-            k_blended: 1.0,
-            s_depleting: 2.2,
+            s_blended: 2.68,
+            k_blended: 0.5,
+            s_depleting: 2.68,
             k_depleting: 0.01,
             s_min: 0.0,
             s_max: 10.0,
@@ -98,7 +105,7 @@ impl Default for EcmsSettings {
             start_penalty_high_kw: 5.0,
             start_penalty_speed_kmh: 100.0,
             min_on_time_s: 4.0,
-            aecms_s_init: 2.2,
+            aecms_s_init: 2.68,
             aecms_kp: 10.0,
             aecms_ki: 0.02,
         }

@@ -1,0 +1,7 @@
+//! Analyses on top of the solvers and strategies: least-squares fits and the
+//! equivalence-factor sweep.
+
+pub mod fit;
+pub mod sweep;
+
+pub use sweep::{sweep, SweepError, SweepPoint, SweepResult, SweepSettings};

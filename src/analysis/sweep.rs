@@ -1,0 +1,257 @@
+//! The equivalence-factor sweep (thesis §4, its figure 4.2, after Sciarretta et al.
+//! 2004): runs with a constant `s` over a range give points (battery energy, fuel
+//! energy); the discharging and the charging runs lie on two lines whose slopes are
+//! the equivalence factors of the cycle.
+//!
+//! - Battery energy `E_b = ∫ Voc·i dt` (chemical; > 0 discharged) and fuel energy
+//!   `E_f = m_fuel·Q_lhv` (start fuel included) of each run.
+//! - Each constant-`s` run minimises `E_f + s·E_b` (to the discreteness of the
+//!   controls), so the points trace a convex, falling curve whose slope at a point
+//!   is `−s` of its run, with a kink at charge-sustaining operation.
+//! - `s_chg` = −slope of the line through the discharging runs (`E_b > 0`): the
+//!   fuel saved per joule taken from the battery, which is the worth of charge
+//!   while charging; `s_dis` = −slope of the line through the charging runs
+//!   (`E_b < 0`): the fuel it costs to put a joule back, the worth of charge while
+//!   discharging. (The naming of Sciarretta et al.; the thesis found 2.75 and 1.85.)
+//! - `s_sustain = (s_dis + s_chg)/2` (thesis: 2.3 from 2.75 and 1.85). Also
+//!   reported: `s_neutral`, the `s` at which the run is charge-neutral
+//!   (interpolated between the two runs around `E_b = 0`).
+//!
+//! The runs use `ecms-const` with the ECMS's own start penalty and minimum on-time
+//! (the factors are for that controller), from `soc_start` (default SoC_final +
+//! 0.15: near the sustaining level, but far enough above SoC_min that an
+//! all-electric NEDC does not reach it).
+
+use serde::Serialize;
+
+use crate::cycle::DriveCycle;
+use crate::error::SimError;
+use crate::model::{CandidateTable, Model};
+use crate::sim::{simulate_tables, SimOptions};
+use crate::strategy::{Ecms, EcmsMode, EcmsSettings};
+
+use super::fit::{line, Fit};
+
+/// Two runs whose battery energies differ by less than this are the same point [MJ].
+const SAME_POINT_MJ: f64 = 1e-9;
+
+/// Range of the sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSettings {
+    /// Smallest `s`.
+    pub s_min: f64,
+    /// Largest `s`.
+    pub s_max: f64,
+    /// Spacing of `s`.
+    pub s_step: f64,
+    /// Initial SoC of every run (default: SoC_final + 0.15).
+    pub soc_start: Option<f64>,
+}
+
+impl Default for SweepSettings {
+    fn default() -> Self {
+        SweepSettings {
+            s_min: 1.0,
+            s_max: 4.5,
+            s_step: 0.05,
+            soc_start: None,
+        }
+    }
+}
+
+/// One constant-`s` run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SweepPoint {
+    /// The equivalence factor.
+    pub s: f64,
+    /// Chemical battery energy used [MJ] (> 0 discharged).
+    pub battery_mj: f64,
+    /// Fuel energy [MJ].
+    pub fuel_mj: f64,
+    /// Fuel [g].
+    pub fuel_g: f64,
+    /// SoC at the end.
+    pub soc_final: f64,
+}
+
+/// A fitted line `E_f = intercept + slope·E_b` [MJ].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepLine {
+    /// Intercept [MJ].
+    pub intercept_mj: f64,
+    /// Slope (−s).
+    pub slope: f64,
+    /// Distinct points fitted.
+    pub points: usize,
+    /// RMS residual [MJ].
+    pub rms_mj: f64,
+    /// Largest residual [MJ].
+    pub max_mj: f64,
+}
+
+impl From<Fit> for SweepLine {
+    fn from(f: Fit) -> Self {
+        SweepLine {
+            intercept_mj: f.coefficients[0],
+            slope: f.coefficients[1],
+            points: f.points,
+            rms_mj: f.rms,
+            max_mj: f.max_abs,
+        }
+    }
+}
+
+/// The sweep's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepResult {
+    /// Cycle name.
+    pub cycle: String,
+    /// Initial SoC of the runs.
+    pub soc_start: f64,
+    /// `s_dis`: −slope of the charging runs' line.
+    pub s_dis: f64,
+    /// `s_chg`: −slope of the discharging runs' line.
+    pub s_chg: f64,
+    /// `(s_dis + s_chg)/2`.
+    pub s_sustain: f64,
+    /// The `s` of a charge-neutral run, if the range crosses `E_b = 0`.
+    pub s_neutral: Option<f64>,
+    /// Line through the discharging runs.
+    pub discharging: SweepLine,
+    /// Line through the charging runs.
+    pub charging: SweepLine,
+    /// Every run, in order of `s`.
+    pub points: Vec<SweepPoint>,
+}
+
+/// Why a sweep gave no factors.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A run failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The range is not a range.
+    #[error(
+        "invalid sweep range: s from {0} to {1} in steps of {2} (need 0 ≤ s_min < s_max, step > 0)"
+    )]
+    Range(f64, f64, f64),
+    /// Too few distinct points on one side.
+    #[error("the sweep gives {found} distinct {side} runs, 2 are needed for a line: widen the range of s (now {s_min} to {s_max})")]
+    TooFewPoints {
+        /// `charging` or `discharging`.
+        side: &'static str,
+        /// Distinct points found.
+        found: usize,
+        /// Range.
+        s_min: f64,
+        /// Range.
+        s_max: f64,
+    },
+}
+
+/// Runs the sweep on `cycle` with the ECMS constants of `ecms`.
+pub fn sweep(
+    model: &Model,
+    cycle: &DriveCycle,
+    tables: &[CandidateTable],
+    ecms: &EcmsSettings,
+    settings: &SweepSettings,
+) -> Result<SweepResult, SweepError> {
+    let st = settings;
+    if !(st.s_min >= 0.0 && st.s_max > st.s_min && st.s_step > 0.0) {
+        return Err(SweepError::Range(st.s_min, st.s_max, st.s_step));
+    }
+    let v = &model.vehicle;
+    let soc_start = st
+        .soc_start
+        .unwrap_or(v.config.battery.soc_final + 0.15)
+        .clamp(v.battery.soc_min, v.battery.soc_max);
+    let opts = SimOptions {
+        soc_init: Some(soc_start),
+        ..SimOptions::default()
+    };
+    let count = ((st.s_max - st.s_min) / st.s_step + 1e-9).floor() as usize + 1;
+    let mut points = Vec::with_capacity(count);
+    for j in 0..count {
+        let s = st.s_min + j as f64 * st.s_step;
+        let mut strat = Ecms::new(EcmsMode::Const(s), ecms.clone());
+        let run = simulate_tables(
+            model,
+            cycle,
+            tables,
+            &mut strat,
+            &opts,
+            std::time::Instant::now(),
+        )?;
+        let battery_j: f64 = run
+            .trajectory
+            .battery
+            .iter()
+            .zip(&run.trajectory.points)
+            .enumerate()
+            .map(|(k, (b, _))| b.chemical_w * (cycle.time_s[k + 1] - cycle.time_s[k]))
+            .sum();
+        points.push(SweepPoint {
+            s,
+            battery_mj: battery_j / 1e6,
+            fuel_mj: run.metrics.fuel_g * v.engine.lhv_j_per_g / 1e6,
+            fuel_g: run.metrics.fuel_g,
+            soc_final: run.metrics.soc_final,
+        });
+    }
+    let side = |discharging: bool| {
+        let mut xs: Vec<f64> = Vec::new();
+        let mut ys: Vec<f64> = Vec::new();
+        for p in &points {
+            let on_side = if discharging {
+                p.battery_mj > SAME_POINT_MJ
+            } else {
+                p.battery_mj < -SAME_POINT_MJ
+            };
+            if on_side
+                && !xs.iter().zip(&ys).any(|(x, y)| {
+                    (x - p.battery_mj).abs() < SAME_POINT_MJ
+                        && (y - p.fuel_mj).abs() < SAME_POINT_MJ
+                })
+            {
+                xs.push(p.battery_mj);
+                ys.push(p.fuel_mj);
+            }
+        }
+        let name = if discharging {
+            "discharging"
+        } else {
+            "charging"
+        };
+        let too_few = SweepError::TooFewPoints {
+            side: name,
+            found: xs.len(),
+            s_min: st.s_min,
+            s_max: st.s_max,
+        };
+        if xs.len() < 2 {
+            return Err(too_few);
+        }
+        line(&xs, &ys).map(SweepLine::from).ok_or(too_few)
+    };
+    let discharging = side(true)?;
+    let charging = side(false)?;
+    let s_dis = -charging.slope;
+    let s_chg = -discharging.slope;
+    let s_neutral = points.windows(2).find_map(|w| {
+        let (a, b) = (w[0], w[1]);
+        (a.battery_mj > 0.0 && b.battery_mj <= 0.0)
+            .then(|| a.s + (b.s - a.s) * a.battery_mj / (a.battery_mj - b.battery_mj))
+    });
+    Ok(SweepResult {
+        cycle: cycle.name.clone(),
+        soc_start,
+        s_dis,
+        s_chg,
+        s_sustain: 0.5 * (s_dis + s_chg),
+        s_neutral,
+        discharging,
+        charging,
+        points,
+    })
+}

@@ -1,0 +1,333 @@
+//! PNG charts, rendered headless with plotters (bitmap backend, the bundled
+//! DejaVu Sans font through ab_glyph: no system font library is needed).
+//!
+//! Files are written atomically: rendered to a temporary file in the target
+//! directory, then renamed.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+use crate::analysis::SweepResult;
+
+/// DejaVu Sans (Bitstream Vera licence, see `DejaVuSans-LICENSE.txt` beside it).
+static FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+/// The font family every chart uses.
+const FAMILY: &str = "sans-serif";
+
+/// A chart could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+#[error("chart {path}: {message}")]
+pub struct PlotError {
+    /// Target file.
+    pub path: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// Colours of series 0, 1, … (Tableau 10, distinguishable in print and by most
+/// colour-blind readers).
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mark {
+    /// A line through the points.
+    Line,
+    /// A thick line (the reference, e.g. DP).
+    Bold,
+    /// Dots.
+    Points,
+}
+
+/// One series of a chart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend entry.
+    pub name: String,
+    /// Points `(x, y)`; non-finite ones are skipped.
+    pub points: Vec<(f64, f64)>,
+    /// Mark.
+    pub mark: Mark,
+    /// Colour.
+    pub color: RGBColor,
+}
+
+/// An x–y chart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chart {
+    /// Title.
+    pub title: String,
+    /// x-axis label, with unit.
+    pub x_label: String,
+    /// y-axis label, with unit.
+    pub y_label: String,
+    /// Series in drawing order.
+    pub series: Vec<Series>,
+    /// Where the legend goes.
+    pub legend: SeriesLabelPosition,
+    /// Force the y range to include 0.
+    pub y_from_zero: bool,
+}
+
+impl Chart {
+    /// A chart with a title and axis labels, no series yet.
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
+        Chart {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            series: Vec::new(),
+            legend: SeriesLabelPosition::UpperRight,
+            y_from_zero: false,
+        }
+    }
+
+    /// Adds a series with the next colour of the palette.
+    pub fn add(
+        &mut self,
+        name: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        mark: Mark,
+    ) -> &mut Self {
+        let color = PALETTE[self.series.len() % PALETTE.len()];
+        self.series.push(Series {
+            name: name.into(),
+            points,
+            mark,
+            color,
+        });
+        self
+    }
+}
+
+fn register() {
+    REGISTER.call_once(|| {
+        // The bytes are compiled in; a failure here would be a broken build.
+        let _ = register_font(FAMILY, FontStyle::Normal, FONT);
+    });
+}
+
+/// Range of finite values with a margin; a degenerate range is widened.
+fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(v), h.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if from_zero {
+        lo = lo.min(0.0);
+        hi = hi.max(0.0);
+    }
+    let span = hi - lo;
+    let pad = if span > 0.0 {
+        0.04 * span
+    } else {
+        0.5 * lo.abs().max(1.0)
+    };
+    (lo - pad, hi + pad)
+}
+
+/// Renders `draw` into a PNG at `path` (width × height), atomically.
+pub fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), PlotError> {
+    register();
+    let err = |message: String| PlotError {
+        path: path.display().to_string(),
+        message,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "chart".into());
+    let tmp = dir.join(format!(".{name}.tmp{}.png", std::process::id()));
+    let result = (|| {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())
+    })();
+    match result {
+        Ok(()) => std::fs::rename(&tmp, path).map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            err(e.to_string())
+        }),
+        Err(m) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(err(m))
+        }
+    }
+}
+
+/// Draws an x–y chart on an area.
+pub fn draw_chart(
+    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
+    chart: &Chart,
+) -> Result<(), String> {
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    let xs = chart
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0));
+    let ys = chart
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1));
+    let (x0, x1) = range(xs, false);
+    let (y0, y1) = range(ys, chart.y_from_zero);
+    let mut c = ChartBuilder::on(area)
+        .caption(&chart.title, (FAMILY, 26))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc(&chart.x_label)
+        .y_desc(&chart.y_label)
+        .axis_desc_style((FAMILY, 18))
+        .label_style((FAMILY, 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|x| e(&x))?;
+    for s in &chart.series {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
+        let color = s.color;
+        match s.mark {
+            Mark::Line | Mark::Bold => {
+                let width = if s.mark == Mark::Bold { 3 } else { 2 };
+                c.draw_series(LineSeries::new(pts, color.stroke_width(width)))
+                    .map_err(|x| e(&x))?
+                    .label(&s.name)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(width))
+                    });
+            }
+            Mark::Points => {
+                c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                    .map_err(|x| e(&x))?
+                    .label(&s.name)
+                    .legend(move |(x, y)| Circle::new((x + 12, y), 4, color.filled()));
+            }
+        }
+    }
+    c.configure_series_labels()
+        .position(chart.legend.clone())
+        .label_font((FAMILY, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// Writes one x–y chart as a PNG (1000 × 650).
+pub fn line_chart(chart: &Chart, path: &Path) -> Result<(), PlotError> {
+    render(path, (1000, 650), |root| draw_chart(root, chart))
+}
+
+/// The equivalence-factor sweep: the runs' (battery energy, fuel energy) points
+/// and the two fitted lines, each labelled with its factor.
+pub fn sweep_chart(r: &SweepResult, path: &Path) -> Result<(), PlotError> {
+    let mut c = Chart::new(
+        format!(
+            "Equivalence-factor sweep on {} (constant-s ECMS from SoC {:.2})",
+            r.cycle, r.soc_start
+        ),
+        "Battery energy used, ∫Voc·i dt [MJ] (> 0 discharged)",
+        "Fuel energy [MJ]",
+    );
+    let (bmin, bmax) = r
+        .points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.battery_mj), h.max(p.battery_mj))
+        });
+    c.add(
+        "runs with constant s",
+        r.points.iter().map(|p| (p.battery_mj, p.fuel_mj)).collect(),
+        Mark::Points,
+    );
+    let line = |l: &crate::analysis::sweep::SweepLine, x0: f64, x1: f64| {
+        vec![
+            (x0, l.intercept_mj + l.slope * x0),
+            (x1, l.intercept_mj + l.slope * x1),
+        ]
+    };
+    c.add(
+        format!("charging runs: s_dis = {:.3}", r.s_dis),
+        line(&r.charging, bmin, 0.25 * bmax),
+        Mark::Line,
+    );
+    c.add(
+        format!("discharging runs: s_chg = {:.3}", r.s_chg),
+        line(&r.discharging, 0.25 * bmin, bmax),
+        Mark::Line,
+    );
+    line_chart(&c, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_pads_and_handles_degenerate_input() {
+        let (lo, hi) = range([1.0, 3.0].into_iter(), false);
+        assert!(lo < 1.0 && hi > 3.0);
+        let (lo, hi) = range([2.0, 2.0].into_iter(), false);
+        assert!(lo < 2.0 && hi > 2.0);
+        assert_eq!(range(std::iter::empty(), false), (0.0, 1.0));
+        let (lo, _) = range([f64::NAN, 5.0, 6.0].into_iter(), true);
+        assert!(lo <= 0.0);
+    }
+
+    #[test]
+    fn a_chart_is_written_as_png() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.png");
+        let mut c = Chart::new("t", "x [s]", "y [m]");
+        c.add("a", vec![(0.0, 0.0), (1.0, 2.0)], Mark::Line);
+        c.add("b", vec![(0.5, 1.0)], Mark::Points);
+        line_chart(&c, &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        // Nothing temporary left behind.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}
