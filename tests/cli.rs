@@ -339,3 +339,148 @@ fn dp_writes_solver_figures_and_reports_infeasible() {
         "an infeasible problem has no fuel figure"
     );
 }
+
+#[test]
+fn pmp_sweep_and_ecms_strategies_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("pmp.json");
+    let csv = dir.path().join("pmp.csv");
+    let out = emsbench(&[
+        "pmp",
+        "--cycle",
+        "nedc*5",
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in [
+        "fuel_g",
+        "fuel_corrected_g",
+        "soc_final",
+        "lambda0",
+        "s0",
+        "iterations",
+    ] {
+        assert!(m[key].is_number(), "missing {key}: {m}");
+    }
+    assert_eq!(m["status"], "optimal");
+    assert!(m["s0"].as_f64().unwrap() > 0.0 && m["lambda0"].as_f64().unwrap() < 0.0);
+    assert!(m["soc_final"].as_f64().unwrap() >= 0.2);
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    let second = rows.lines().nth(1).unwrap();
+    let s_col = rows
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "s")
+        .unwrap();
+    assert!(
+        second.split(',').nth(s_col).unwrap().parse::<f64>().is_ok(),
+        "{second}"
+    );
+
+    // Every causal strategy runs from the command line; ecms-const needs --s.
+    for s in ["ecms-blended", "ecms-cdcs", "aecms", "pmp"] {
+        let out = emsbench(&["simulate", "--cycle", "nedc*2", "--strategy", s]);
+        assert!(
+            out.status.success(),
+            "{s}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    assert!(emsbench(&[
+        "simulate",
+        "--cycle",
+        "nedc",
+        "--strategy",
+        "ecms-const",
+        "--s",
+        "2.7"
+    ])
+    .status
+    .success());
+    fails_with(
+        &["simulate", "--cycle", "nedc", "--strategy", "ecms-const"],
+        "--s VALUE",
+    );
+    fails_with(
+        &["simulate", "--cycle", "nedc", "--strategy", "ecms"],
+        "available: rule-cdcs",
+    );
+    let bad = write(dir.path(), "s.toml", "[ecms]\nk_sustain = -1.0\n");
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--strategy",
+            "ecms-cdcs",
+            "--settings",
+            bad.to_str().unwrap(),
+        ],
+        "ecms.k_sustain",
+    );
+
+    // An unreachable target: status unreachable, exit status 2.
+    let base = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
+    let v = write(
+        dir.path(),
+        "v.toml",
+        &base.replace("soc_final = 0.20", "soc_final = 0.94"),
+    );
+    let rest: String = std::iter::once("time_s,speed_mps\n".to_string())
+        .chain((0..=60).map(|t| format!("{t},0\n")))
+        .collect();
+    let rest = write(dir.path(), "rest.csv", &rest);
+    let json2 = dir.path().join("pmp2.json");
+    let out = emsbench(&[
+        "pmp",
+        "--cycle",
+        rest.to_str().unwrap(),
+        "--vehicle",
+        v.to_str().unwrap(),
+        "--json",
+        json2.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json2).unwrap()).unwrap();
+    assert_eq!(m["status"], "unreachable");
+
+    // The sweep: factors in order, points, and a PNG.
+    let sj = dir.path().join("sweep.json");
+    let png = dir.path().join("sweep.png");
+    let out = emsbench(&[
+        "sweep",
+        "--cycle",
+        "nedc",
+        "--json",
+        sj.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sj).unwrap()).unwrap();
+    let f = |k: &str| r[k].as_f64().unwrap();
+    assert!(f("s_dis") > f("s_sustain") && f("s_sustain") > f("s_chg") && f("s_chg") > 0.0);
+    assert!(r["points"].as_array().unwrap().len() > 10);
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+    fails_with(
+        &["sweep", "--s-min", "3", "--s-max", "2"],
+        "invalid sweep range",
+    );
+}

@@ -1,0 +1,45 @@
+//! PMP shooting on WLTC 3b (constraint inactive: one simulation) and on trip1
+//! (bracketing, Illinois refinement and time mixing), candidate tables built
+//! beforehand. Throughput: simulated steps per second over all shooting runs.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use emsbench::{
+    cycle,
+    model::Model,
+    sim::SimOptions,
+    solver::{shoot_pmp, PmpSettings},
+    vehicle::Vehicle,
+};
+
+fn bench(c: &mut Criterion) {
+    let model = Model::new(Vehicle::builtin());
+    let mut g = c.benchmark_group("pmp_shooting");
+    g.sample_size(10);
+    for name in ["wltc3b", "trip1"] {
+        let cyc = cycle::builtin(name).expect("built in");
+        let tables = model.tables(&cyc).expect("feasible");
+        let settings = PmpSettings::default();
+        let opts = SimOptions::default();
+        let sol = shoot_pmp(&model, &cyc, &tables, &settings, &opts).expect("runs");
+        println!(
+            "pmp {name}: status {}, s0 {:.5}, {} iterations, {:.3} s, fuel {:.2} g",
+            sol.status.as_str(),
+            sol.s0,
+            sol.iterations,
+            sol.solve_s,
+            sol.run.metrics.fuel_g
+        );
+        g.throughput(Throughput::Elements((sol.iterations * cyc.steps()) as u64));
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                shoot_pmp(&model, &cyc, &tables, &settings, &opts)
+                    .expect("runs")
+                    .s0
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
