@@ -30,6 +30,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The benchmark: every cycle × strategy, scored against the DP optimum.
+    ///
+    /// By default every trip and standard cycle × {dp, pmp, ecms-blended,
+    /// ecms-cdcs, aecms, rule-cdcs} on the built-in vehicle, cycles in parallel.
+    /// Writes results/<run-id>/ (summary.json, summary.csv, trajectories/,
+    /// run.json) and points results/latest at it. A case that fails is a row with
+    /// its status and message; Ctrl-C stops starting new cases and keeps the
+    /// finished ones (a second Ctrl-C quits at once).
+    Run(RunArgs),
     /// List the built-in cycles and trips with duration, distance and speeds.
     Cycles {
         /// Print JSON (a list of objects) instead of a table.
@@ -117,6 +126,28 @@ struct DpArgs {
     /// factor `s`) as CSV to FILE.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Output directory (default results/<run-id>); must not hold a run already.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Cycles, comma-separated (default: every trip and standard cycle).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    cycles: Option<Vec<String>>,
+    /// Strategies, comma-separated (default: dp,pmp,ecms-blended,ecms-cdcs,aecms,rule-cdcs).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    strategies: Option<Vec<String>>,
+    /// Vehicle file.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Strategy settings file.
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
+    /// DP grid spacing.
+    #[arg(long, default_value_t = 0.001)]
+    soc_step: f64,
 }
 
 #[derive(clap::Args)]
@@ -630,6 +661,217 @@ fn pmp(a: &PmpArgs) -> Result<()> {
     Ok(())
 }
 
+/// UTC date and time of `t` as `YYYYMMDDTHHMMSSZ` (civil-from-days, Hinnant).
+fn utc_stamp(t: std::time::SystemTime) -> String {
+    let secs = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// A file-name-safe form of a cycle spec (`nedc*8` → `nedcx8`, `a+b` → `a-b`).
+fn file_stem(s: &str) -> String {
+    s.chars()
+        .map(|c| match c {
+            '*' => 'x',
+            c if c.is_ascii_alphanumeric() || c == '-' || c == '_' => c,
+            _ => '-',
+        })
+        .collect()
+}
+
+fn run_benchmark(a: &RunArgs) -> Result<()> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let started = std::time::Instant::now();
+    let vehicle = load_vehicle(a.vehicle.as_deref())?;
+    let settings = load_settings(a.settings.as_deref())?;
+    anyhow::ensure!(
+        a.soc_step > 0.0 && a.soc_step < 0.5,
+        "--soc-step must lie in (0, 0.5), got {}",
+        a.soc_step
+    );
+    let cycles = a
+        .cycles
+        .clone()
+        .unwrap_or_else(emsbench::run::default_cycles);
+    let strategies = a.strategies.clone().unwrap_or_else(|| {
+        emsbench::run::DEFAULT_STRATEGIES
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    });
+    for s in &strategies {
+        anyhow::ensure!(
+            s == "dp" || s == "pmp" || strategy::NAMES.contains(&s.as_str()) && s != "ecms-const",
+            "unknown strategy `{s}` in --strategies; available: dp, pmp, {}",
+            strategy::NAMES
+                .iter()
+                .filter(|&&n| n != "ecms-const")
+                .copied()
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let stamp = utc_stamp(std::time::SystemTime::now());
+    let default_out = a.out.is_none();
+    let out = match &a.out {
+        Some(d) => d.clone(),
+        None => {
+            let mut d = PathBuf::from("results").join(&stamp);
+            let mut n = 2;
+            while d.exists() {
+                d = PathBuf::from("results").join(format!("{stamp}-{n}"));
+                n += 1;
+            }
+            d
+        }
+    };
+    if out.join("run.json").exists() || out.join("summary.json").exists() {
+        anyhow::bail!(
+            "{} already holds a run; pass another --out or remove it (runs are never mixed)",
+            out.display()
+        );
+    }
+    let traj_dir = out.join("trajectories");
+    std::fs::create_dir_all(&traj_dir)
+        .with_context(|| format!("cannot create {}", traj_dir.display()))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        // A second Ctrl-C quits at once; the first lets running cases finish.
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupted: finishing the running cases, then writing the summary (Ctrl-C again to quit now)");
+        });
+    }
+    let model = Model::new(vehicle);
+    let spec = emsbench::run::RunSpec {
+        cycles,
+        strategies,
+        soc_step: a.soc_step,
+        settings: settings.clone(),
+    };
+    let total = spec.cycles.len() * spec.strategies.len();
+    let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
+    if let Ok(style) = ProgressStyle::with_template(
+        "run [{bar:40}] {pos}/{len} cases ({elapsed}, eta {eta}) {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    let write_errors = std::sync::Mutex::new(Vec::<String>::new());
+    let cases = emsbench::run::run(&model, &spec, &stop, &|case| {
+        bar.inc(1);
+        bar.set_message(format!("{} {}", case.row.cycle, case.row.strategy));
+        if let Some(t) = &case.trajectory {
+            let p = traj_dir.join(format!(
+                "{}__{}.csv",
+                file_stem(&case.row.cycle),
+                case.row.strategy
+            ));
+            if let Err(e) = write_atomic(&p, trajectory_csv(t).as_bytes()) {
+                if let Ok(mut w) = write_errors.lock() {
+                    w.push(format!("{}: {e}", p.display()));
+                }
+            }
+        }
+    });
+    bar.finish_and_clear();
+    let rows: Vec<&emsbench::run::Row> = cases.iter().map(|c| &c.row).collect();
+    write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )
+    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in &rows {
+        w.serialize(r)?;
+    }
+    let csv_bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(&out.join("summary.csv"), &csv_bytes)
+        .with_context(|| format!("cannot write {}", out.join("summary.csv").display()))?;
+    let run_json = serde_json::json!({
+        "format": "emsbench.run.v1",
+        "run_id": out.file_name().map(|n| n.to_string_lossy().into_owned()),
+        "started_utc": stamp,
+        "emsbench_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "cycles": spec.cycles,
+        "strategies": spec.strategies,
+        "soc_step": spec.soc_step,
+        "interrupted": stop.load(Ordering::SeqCst),
+        "wall_s": started.elapsed().as_secs_f64(),
+        "machine": {
+            "cpu": std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| {
+                c.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string())
+            }),
+            "threads": rayon::current_num_threads(),
+            "os": std::env::consts::OS,
+            "arch": std::env::consts::ARCH,
+        },
+        "vehicle_toml": model.vehicle.config.to_toml(),
+        "settings_toml": toml::to_string(&settings)?,
+    });
+    write_atomic(
+        &out.join("run.json"),
+        serde_json::to_string_pretty(&run_json)?.as_bytes(),
+    )
+    .with_context(|| format!("cannot write {}", out.join("run.json").display()))?;
+    if default_out {
+        let latest = PathBuf::from("results").join("latest");
+        let _ = std::fs::remove_file(&latest);
+        #[cfg(unix)]
+        if let Some(name) = out.file_name() {
+            let _ = std::os::unix::fs::symlink(name, &latest);
+        }
+    }
+    let failed = rows.iter().filter(|r| r.status != "ok").count();
+    println!(
+        "{} cases ({} not ok) in {:.1} s → {}",
+        rows.len(),
+        failed,
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    println!(
+        "{:<22} {:<14} {:>10} {:>9} {:>8}  status",
+        "cycle", "strategy", "corr g", "gap %", "SoC_N"
+    );
+    for r in &rows {
+        let f = |x: Option<f64>, p: usize| x.map_or("—".to_string(), |v| format!("{v:.p$}"));
+        println!(
+            "{:<22} {:<14} {:>10} {:>9} {:>8}  {}",
+            r.cycle,
+            r.strategy,
+            f(r.fuel_corrected_g, 1),
+            f(r.gap_pct, 2),
+            f(r.soc_final, 3),
+            r.status
+        );
+    }
+    if let Ok(w) = write_errors.lock() {
+        anyhow::ensure!(w.is_empty(), "could not write: {}", w.join("; "));
+    }
+    Ok(())
+}
+
 /// Marker error: the problem is infeasible or the target unreachable (exit
 /// status 2, message printed).
 #[derive(Debug, thiserror::Error)]
@@ -661,6 +903,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Dp(a) => dp(&a),
         Command::Pmp(a) => pmp(&a),
+        Command::Run(a) => run_benchmark(&a),
         Command::Sweep(a) => sweep(&a),
         Command::Export {
             cycle,

@@ -484,3 +484,96 @@ fn pmp_sweep_and_ecms_strategies_from_the_command_line() {
         "invalid sweep range",
     );
 }
+
+#[test]
+fn run_writes_a_scored_summary_and_keeps_failed_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    let rocket = write(
+        dir.path(),
+        "rocket.csv",
+        "time_s,speed_mps\n0,0\n1,0\n2,40\n",
+    );
+    let out_dir = dir.path().join("run");
+    let cycles = format!("nedc*5,{}", rocket.display());
+    let out = emsbench(&[
+        "run",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--cycles",
+        &cycles,
+        "--strategies",
+        "dp,pmp,ecms-blended,rule-cdcs",
+        "--soc-step",
+        "0.002",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    let tol_pct = 100.0 * emsbench::solver::grid_tolerance(0.002);
+    for r in rows {
+        for key in [
+            "cycle",
+            "strategy",
+            "distance_km",
+            "fuel_g",
+            "fuel_l_per_100km",
+            "fuel_corrected_g",
+            "soc_final",
+            "gap_pct",
+            "battery_loss_kj",
+            "ah_throughput",
+            "engine_starts",
+            "ev_share",
+            "runtime_s",
+            "status",
+        ] {
+            assert!(r.get(key).is_some(), "row lacks {key}: {r}");
+        }
+        if r["cycle"] == "nedc*5" {
+            assert_eq!(r["status"], "ok", "{r}");
+            if r["strategy"] == "dp" {
+                assert!(r["gap_pct"].is_null());
+            } else {
+                let gap = r["gap_pct"].as_f64().unwrap();
+                assert!(gap >= -tol_pct, "{r}");
+            }
+        } else {
+            // The cycle the car cannot follow: a row per strategy, with the step.
+            assert_eq!(r["status"], "infeasible", "{r}");
+            assert!(r["message"].as_str().unwrap().contains("step 1"), "{r}");
+        }
+    }
+    let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9);
+    assert!(out_dir
+        .join("trajectories")
+        .join("nedcx5__dp.csv")
+        .exists());
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("run.json")).unwrap()).unwrap();
+    assert!(run["vehicle_toml"].as_str().unwrap().contains("[battery]"));
+    // A second run into the same directory is refused, not mixed.
+    fails_with(
+        &[
+            "run",
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--cycles",
+            "nedc",
+            "--strategies",
+            "dp",
+        ],
+        "already holds a run",
+    );
+    fails_with(
+        &["run", "--strategies", "dp,fast"],
+        "unknown strategy `fast`",
+    );
+}
