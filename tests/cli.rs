@@ -552,10 +552,7 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
     }
     let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    assert!(out_dir
-        .join("trajectories")
-        .join("nedcx5__dp.csv")
-        .exists());
+    assert!(out_dir.join("trajectories").join("nedcx5__dp.csv").exists());
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("run.json")).unwrap()).unwrap();
     assert!(run["vehicle_toml"].as_str().unwrap().contains("[battery]"));
