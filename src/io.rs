@@ -5,9 +5,10 @@ use std::path::Path;
 
 use crate::sim::Trajectory;
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory,
-/// flushed, then renamed over the target, so a reader never sees half a file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// A temporary path beside `path` (same directory, created if missing), hidden,
+/// tagged with the process id, ending in `ext` (for writers that infer the format
+/// from the extension). Rename it over `path` to finish an atomic write.
+pub fn temp_sibling(path: &Path, ext: &str) -> std::io::Result<std::path::PathBuf> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -17,15 +18,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    Ok(dir.join(format!(".{name}.tmp{}{ext}", std::process::id())))
+}
+
+/// Renames the finished temporary file `tmp` over `path`; removes `tmp` if that
+/// fails.
+pub fn commit_temp(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    std::fs::rename(tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(tmp);
+    })
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory,
+/// flushed, then renamed over the target, so a reader never sees half a file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temp_sibling(path, "")?;
     {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
     }
-    std::fs::rename(&tmp, path).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })
+    commit_temp(&tmp, path)
 }
 
 /// Column names of the trajectory CSV.

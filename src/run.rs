@@ -234,36 +234,26 @@ pub fn run(
         .par_iter()
         .map(|c| {
             let started = Instant::now();
-            let skipped = |msg: &str| -> Vec<Case> {
+            // Every strategy of the cycle ends with the same status and message.
+            let all = |status: &str, msg: String, secs: f64| -> Vec<Case> {
                 spec.strategies
                     .iter()
-                    .map(|s| failed(c, s, "skipped", msg.to_string(), 0.0))
+                    .map(|s| failed(c, s, status, msg.clone(), secs))
                     .collect()
             };
             if stop.load(Ordering::Relaxed) {
-                return skipped("interrupted before it started");
+                return all("skipped", "interrupted before it started".to_string(), 0.0);
             }
-            let cycle = match cycle::resolve(c) {
-                Ok(cy) => cy,
-                Err(e) => {
-                    let cases: Vec<Case> = spec
-                        .strategies
-                        .iter()
-                        .map(|s| failed(c, s, "error", e.to_string(), 0.0))
-                        .collect();
-                    cases.iter().for_each(on_case);
-                    return cases;
-                }
-            };
-            let tables = match model.tables(&cycle) {
-                Ok(t) => t,
-                Err(e) => {
-                    let secs = started.elapsed().as_secs_f64();
-                    let cases: Vec<Case> = spec
-                        .strategies
-                        .iter()
-                        .map(|s| failed(c, s, "infeasible", e.to_string(), secs))
-                        .collect();
+            let prepared = cycle::resolve(c)
+                .map_err(|e| ("error", e.to_string()))
+                .and_then(|cy| match model.tables(&cy) {
+                    Ok(t) => Ok((cy, t)),
+                    Err(e) => Err(("infeasible", e.to_string())),
+                });
+            let (cycle, tables) = match prepared {
+                Ok(p) => p,
+                Err((status, msg)) => {
+                    let cases = all(status, msg, started.elapsed().as_secs_f64());
                     cases.iter().for_each(on_case);
                     return cases;
                 }

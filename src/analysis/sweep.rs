@@ -187,9 +187,8 @@ pub fn sweep(
             .trajectory
             .battery
             .iter()
-            .zip(&run.trajectory.points)
             .enumerate()
-            .map(|(k, (b, _))| b.chemical_w * (cycle.time_s[k + 1] - cycle.time_s[k]))
+            .map(|(k, b)| b.chemical_w * (cycle.time_s[k + 1] - cycle.time_s[k]))
             .sum();
         points.push(SweepPoint {
             s,

@@ -161,16 +161,7 @@ pub fn render(
         path: path.display().to_string(),
         message,
     };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "chart".into());
-    let tmp = dir.join(format!(".{name}.tmp{}.png", std::process::id()));
+    let tmp = crate::io::temp_sibling(path, ".png").map_err(|e| err(e.to_string()))?;
     let result = (|| {
         let root = BitMapBackend::new(&tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
@@ -178,10 +169,7 @@ pub fn render(
         root.present().map_err(|e| e.to_string())
     })();
     match result {
-        Ok(()) => std::fs::rename(&tmp, path).map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            err(e.to_string())
-        }),
+        Ok(()) => crate::io::commit_temp(&tmp, path).map_err(|e| err(e.to_string())),
         Err(m) => {
             let _ = std::fs::remove_file(&tmp);
             Err(err(m))

@@ -150,19 +150,14 @@ pub struct PmpPolicy {
 }
 
 impl PmpPolicy {
-    /// Adds the engine-state co-state from the two-state backward recursion over
-    /// `tables` (see the module documentation).
-    pub fn with_engine_state(
-        mut self,
-        model: &Model,
-        cycle: &DriveCycle,
-        tables: &[CandidateTable],
-    ) -> Self {
+    /// Adds the engine-state co-state from the two-state backward recursion (see
+    /// the module documentation).
+    pub fn with_engine_state(mut self, table: &EngineStateTable) -> Self {
         let s_of = |k: usize| match self.switch {
             Some((ks, s_after)) if k >= ks => s_after,
             _ => self.s0,
         };
-        self.bias = engine_state_costate(model, cycle, tables, s_of);
+        self.bias = table.costate(s_of);
         self
     }
 
@@ -210,10 +205,9 @@ impl Strategy for PmpPolicy {
         "pmp"
     }
 
-    fn reset(&mut self, trip: &TripInfo) {
+    fn reset(&mut self, _trip: &TripInfo) {
         self.lambda = f64::NAN;
         self.last = None;
-        let _ = trip;
     }
 
     fn decide(&mut self, ctx: &StepContext) -> Option<usize> {
@@ -256,52 +250,77 @@ impl Strategy for PmpPolicy {
     }
 }
 
-/// The engine-state co-state `d_k = V_k(on) − V_k(off)`, k = 0..=N, of the
-/// Hamiltonian costs with factor `s_of(k)`, the SoC taken along the blended
-/// reference. Bounded in `[−m_start, 0]`, never NaN: a step where one engine
-/// state has no feasible candidate gives the other state's value.
-pub fn engine_state_costate(
-    model: &Model,
-    cycle: &DriveCycle,
-    tables: &[CandidateTable],
-    s_of: impl Fn(usize) -> f64,
-) -> Vec<f64> {
-    let v = &model.vehicle;
-    let (soc_init, soc_final) = (v.config.battery.soc_init, v.config.battery.soc_final);
-    let total_m = cycle.distance_m().max(f64::MIN_POSITIVE);
-    let start = v.engine.start_fuel_g;
-    let n = tables.len();
-    // SoC estimate at each step's start.
-    let mut soc_est = Vec::with_capacity(n);
-    let mut d_m = 0.0;
-    for t in tables {
-        soc_est.push(soc_init + (d_m / total_m).min(1.0) * (soc_final - soc_init));
-        d_m += t.step.demand.speed_mps * t.dt_s();
-    }
-    let mut d = vec![0.0; n + 1];
-    for k in (0..n).rev() {
-        let t = &tables[k];
-        let per_joule = s_of(k) * t.dt_s() / v.engine.lhv_j_per_g;
-        let (mut best_off, mut best_on) = (f64::INFINITY, f64::INFINITY);
-        for i in 0..t.len() {
-            let Ok(b) = v.battery.step(soc_est[k], t.power_w[i], t.dt_s()) else {
-                continue;
-            };
-            let h = t.fuel_g[i] + per_joule * b.chemical_w;
-            if t.engine_on[i] {
-                best_on = best_on.min(h);
-            } else {
-                best_off = best_off.min(h);
-            }
+/// A battery-feasible candidate at the SoC estimate: `(engine_on, fuel_g, chemical_w)`.
+type Feasible = (bool, f64, f64);
+
+/// The part of the engine-state recursion that does not depend on `s`: per step,
+/// `(dt, [(engine_on, fuel_g, chemical_w)])` of the candidates that are
+/// battery-feasible at the SoC estimate (the blended reference). Built once per
+/// shooting, so the battery steps are not recomputed for every `s0` tried.
+#[derive(Debug, Clone)]
+pub struct EngineStateTable {
+    steps: Vec<(f64, Vec<Feasible>)>,
+    start_fuel_g: f64,
+    lhv_j_per_g: f64,
+}
+
+impl EngineStateTable {
+    /// The table of `tables` on `model`, SoC along the blended reference.
+    pub fn new(model: &Model, cycle: &DriveCycle, tables: &[CandidateTable]) -> Self {
+        let v = &model.vehicle;
+        let (soc_init, soc_final) = (v.config.battery.soc_init, v.config.battery.soc_final);
+        let total_m = cycle.distance_m().max(f64::MIN_POSITIVE);
+        let mut d_m = 0.0;
+        let steps = tables
+            .iter()
+            .map(|t| {
+                let soc = soc_init + (d_m / total_m).min(1.0) * (soc_final - soc_init);
+                d_m += t.step.demand.speed_mps * t.dt_s();
+                let feasible = (0..t.len())
+                    .filter_map(|i| {
+                        let b = v.battery.step(soc, t.power_w[i], t.dt_s()).ok()?;
+                        Some((t.engine_on[i], t.fuel_g[i], b.chemical_w))
+                    })
+                    .collect();
+                (t.dt_s(), feasible)
+            })
+            .collect();
+        EngineStateTable {
+            steps,
+            start_fuel_g: v.engine.start_fuel_g,
+            lhv_j_per_g: v.engine.lhv_j_per_g,
         }
-        let next = d[k + 1];
-        d[k] = match (best_off.is_finite(), best_on.is_finite()) {
-            (true, true) => best_off.min(best_on + next) - best_off.min(best_on + start + next),
-            (false, true) => -start,
-            _ => 0.0,
-        };
     }
-    d
+
+    /// The engine-state co-state `d_k = V_k(on) − V_k(off)`, k = 0..=N, of the
+    /// Hamiltonian costs with factor `s_of(k)`. Bounded in `[−m_start, 0]`, never
+    /// NaN: a step where one engine state has no feasible candidate gives the other
+    /// state's value.
+    pub fn costate(&self, s_of: impl Fn(usize) -> f64) -> Vec<f64> {
+        let start = self.start_fuel_g;
+        let n = self.steps.len();
+        let mut d = vec![0.0; n + 1];
+        for k in (0..n).rev() {
+            let (dt, candidates) = &self.steps[k];
+            let per_joule = s_of(k) * dt / self.lhv_j_per_g;
+            let (mut best_off, mut best_on) = (f64::INFINITY, f64::INFINITY);
+            for &(on, fuel_g, chemical_w) in candidates {
+                let h = fuel_g + per_joule * chemical_w;
+                if on {
+                    best_on = best_on.min(h);
+                } else {
+                    best_off = best_off.min(h);
+                }
+            }
+            let next = d[k + 1];
+            d[k] = match (best_off.is_finite(), best_on.is_finite()) {
+                (true, true) => best_off.min(best_on + next) - best_off.min(best_on + start + next),
+                (false, true) => -start,
+                _ => 0.0,
+            };
+        }
+        d
+    }
 }
 
 /// Finds `s0` (and `λ0`) so that the Hamiltonian policy ends at the SoC target.
@@ -324,9 +343,12 @@ pub fn shoot(
         history.push((s0, soc_n));
         Ok((soc_n - target, r))
     };
+    let engine_table = settings
+        .engine_costate
+        .then(|| EngineStateTable::new(model, cycle, tables));
     let with_engine = |p: PmpPolicy| {
-        if settings.engine_costate {
-            p.with_engine_state(model, cycle, tables)
+        if let Some(table) = &engine_table {
+            p.with_engine_state(table)
         } else {
             p
         }
@@ -421,14 +443,11 @@ pub fn shoot(
             k_lo = k;
         }
     }
-    let mut sol = match switched {
-        Some(r) => {
-            let mut sol = finish(PmpStatus::Optimal, hi, r, history);
-            sol.switch_step = Some(k_hi);
-            sol
-        }
-        None => finish(PmpStatus::Optimal, hi, r_hi, history),
+    let (r, switch_step) = match switched {
+        Some(r) => (r, Some(k_hi)),
+        None => (r_hi, None),
     };
-    sol.solve_s = started.elapsed().as_secs_f64();
+    let mut sol = finish(PmpStatus::Optimal, hi, r, history);
+    sol.switch_step = switch_step;
     Ok(sol)
 }
