@@ -38,6 +38,7 @@ pub mod error;
 pub mod io;
 pub mod model;
 pub mod plot;
+pub mod report;
 pub mod run;
 pub mod sim;
 pub mod solver;

@@ -148,6 +148,10 @@ struct RunArgs {
     /// DP grid spacing.
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    /// Skip the report's extra experiments (the trip-distance estimate study and
+    /// the equivalence-factor sweep); the gap tables and charts stay.
+    #[arg(long)]
+    no_experiments: bool,
 }
 
 #[derive(clap::Args)]
@@ -684,17 +688,6 @@ fn utc_stamp(t: std::time::SystemTime) -> String {
     )
 }
 
-/// A file-name-safe form of a cycle spec (`nedc*8` → `nedcx8`, `a+b` → `a-b`).
-fn file_stem(s: &str) -> String {
-    s.chars()
-        .map(|c| match c {
-            '*' => 'x',
-            c if c.is_ascii_alphanumeric() || c == '-' || c == '_' => c,
-            _ => '-',
-        })
-        .collect()
-}
-
 fn run_benchmark(a: &RunArgs) -> Result<()> {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
@@ -768,6 +761,11 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         strategies,
         soc_step: a.soc_step,
         settings: settings.clone(),
+        estimate_errors_pct: if a.no_experiments {
+            Vec::new()
+        } else {
+            emsbench::run::default_estimate_errors_pct()
+        },
     };
     let total = spec.cycles.len() * spec.strategies.len();
     let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
@@ -777,23 +775,35 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         bar.set_style(style.progress_chars("=> "));
     }
     let write_errors = std::sync::Mutex::new(Vec::<String>::new());
-    let cases = emsbench::run::run(&model, &spec, &stop, &|case| {
-        bar.inc(1);
-        bar.set_message(format!("{} {}", case.row.cycle, case.row.strategy));
-        if let Some(t) = &case.trajectory {
-            let p = traj_dir.join(format!(
-                "{}__{}.csv",
-                file_stem(&case.row.cycle),
-                case.row.strategy
-            ));
-            if let Err(e) = write_atomic(&p, trajectory_csv(t).as_bytes()) {
-                if let Ok(mut w) = write_errors.lock() {
-                    w.push(format!("{}: {e}", p.display()));
+    let on_estimate = |p: &emsbench::run::EstimatePoint| {
+        bar.set_message(format!(
+            "{} ecms-blended, estimate {:+.0} %",
+            p.cycle, p.error_pct
+        ));
+    };
+    let output = emsbench::run::run(
+        &model,
+        &spec,
+        &stop,
+        &|case| {
+            bar.inc(1);
+            bar.set_message(format!("{} {}", case.row.cycle, case.row.strategy));
+            if let Some(t) = &case.trajectory {
+                let p = traj_dir.join(format!(
+                    "{}__{}.csv",
+                    emsbench::report::file_stem(&case.row.cycle),
+                    case.row.strategy
+                ));
+                if let Err(e) = write_atomic(&p, trajectory_csv(t).as_bytes()) {
+                    if let Ok(mut w) = write_errors.lock() {
+                        w.push(format!("{}: {e}", p.display()));
+                    }
                 }
             }
-        }
-    });
-    bar.finish_and_clear();
+        },
+        &on_estimate,
+    );
+    let cases = &output.cases;
     let rows: Vec<&emsbench::run::Row> = cases.iter().map(|c| &c.row).collect();
     write_atomic(
         &out.join("summary.json"),
@@ -834,6 +844,56 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         serde_json::to_string_pretty(&run_json)?.as_bytes(),
     )
     .with_context(|| format!("cannot write {}", out.join("run.json").display()))?;
+    let sweep = if a.no_experiments || stop.load(Ordering::SeqCst) {
+        None
+    } else {
+        bar.set_message("equivalence-factor sweep on nedc");
+        let nedc = load_cycle("nedc")?;
+        let tables = model.tables(&nedc)?;
+        let r = analysis::sweep(
+            &model,
+            &nedc,
+            &tables,
+            &settings.ecms,
+            &SweepSettings::default(),
+        )?;
+        write_atomic(
+            &out.join("sweep.json"),
+            serde_json::to_string_pretty(&r)?.as_bytes(),
+        )
+        .with_context(|| format!("cannot write {}", out.join("sweep.json").display()))?;
+        Some(r)
+    };
+    if !output.estimate.is_empty() {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for p in &output.estimate {
+            w.serialize(p)?;
+        }
+        let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+        write_atomic(&out.join("estimate.csv"), &bytes)
+            .with_context(|| format!("cannot write {}", out.join("estimate.csv").display()))?;
+    }
+    bar.set_message("report and charts");
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let run_id = out
+        .file_name()
+        .map_or_else(|| stamp.clone(), |n| n.to_string_lossy().into_owned());
+    let report = emsbench::report::write(
+        &out,
+        &emsbench::report::ReportInput {
+            run_id: &run_id,
+            command: &command,
+            wall_s: started.elapsed().as_secs_f64(),
+            interrupted: stop.load(Ordering::SeqCst),
+            soc_step: spec.soc_step,
+            model: &model,
+            cases,
+            estimate: &output.estimate,
+            sweep: sweep.as_ref(),
+        },
+    )
+    .context("cannot write the report")?;
+    bar.finish_and_clear();
     if default_out {
         let latest = PathBuf::from("results").join("latest");
         let _ = std::fs::remove_file(&latest);
@@ -842,13 +902,14 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             let _ = std::os::unix::fs::symlink(name, &latest);
         }
     }
-    let failed = rows.iter().filter(|r| r.status != "ok").count();
+    let failed: Vec<&&emsbench::run::Row> = rows.iter().filter(|r| r.status != "ok").collect();
     println!(
-        "{} cases ({} not ok) in {:.1} s → {}",
+        "{} cases ({} not ok), {} charts in {:.1} s → {}",
         rows.len(),
-        failed,
+        failed.len(),
+        report.charts.len(),
         started.elapsed().as_secs_f64(),
-        out.display()
+        out.join("report.md").display()
     );
     println!(
         "{:<22} {:<14} {:>10} {:>9} {:>8}  status",
@@ -866,11 +927,45 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             r.status
         );
     }
+    if !report.gap_averages.is_empty() {
+        println!("mean gap to DP over the cycles beyond the electric range:");
+        for g in &report.gap_averages {
+            let v = g.mean_pct.map_or("—".to_string(), |v| format!("{v:+.2} %"));
+            println!("  {:<14} {v:>9}  ({} cycles)", g.strategy, g.cycles);
+        }
+    }
     if let Ok(w) = write_errors.lock() {
         anyhow::ensure!(w.is_empty(), "could not write: {}", w.join("; "));
     }
+    if stop.load(Ordering::SeqCst) {
+        return Err(Interrupted.into());
+    }
+    if !failed.is_empty() {
+        for r in &failed {
+            eprintln!(
+                "{} / {}: {}: {}",
+                r.cycle,
+                r.strategy,
+                r.status,
+                r.message.as_deref().unwrap_or("")
+            );
+        }
+        return Err(CasesFailed(failed.len()).into());
+    }
     Ok(())
 }
+
+/// Marker error: the run was interrupted (exit status 130, finished cases kept).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted: the finished cases and the report are written; skipped cases are marked `skipped`")]
+struct Interrupted;
+
+/// Marker error: some cases failed (exit status 2; the others are in the report).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{0} case(s) failed (listed above, and as rows with their status in the summary and report)"
+)]
+struct CasesFailed(usize);
 
 /// Marker error: the problem is infeasible or the target unreachable (exit
 /// status 2, message printed).
@@ -936,7 +1031,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.is::<Infeasible>() => {
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("{e:#}");
+            ExitCode::from(130)
+        }
+        Err(e) if e.is::<Infeasible>() || e.is::<CasesFailed>() => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }

@@ -46,6 +46,47 @@ pub struct RunSpec {
     pub soc_step: f64,
     /// Strategy settings.
     pub settings: StrategySettings,
+    /// Errors of the trip-distance estimate [% of the true distance] at which
+    /// ecms-blended is rerun on every cycle whose DP ends on the SoC target (the
+    /// trip-distance experiment); empty to skip it.
+    pub estimate_errors_pct: Vec<f64>,
+}
+
+/// The estimate errors of the default trip-distance experiment: −30 % … +30 % of
+/// the true distance in steps of 5 %.
+pub fn default_estimate_errors_pct() -> Vec<f64> {
+    (-6..=6).map(|k| 5.0 * f64::from(k)).collect()
+}
+
+/// A DP that ends within this of the SoC target has used the battery up: charge
+/// was scarce, so how a strategy spreads it (and its distance estimate) matters.
+/// Cycles inside the electric range end well above the target.
+pub const TARGET_ACTIVE_TOL: f64 = 0.005;
+
+/// One run of the trip-distance experiment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimatePoint {
+    /// Cycle.
+    pub cycle: String,
+    /// Estimate error [% of the true distance].
+    pub error_pct: f64,
+    /// The estimate given to ecms-blended [km].
+    pub estimate_km: f64,
+    /// Corrected fuel [g], if the run succeeded.
+    pub fuel_corrected_g: Option<f64>,
+    /// Gap to the cycle's DP [%].
+    pub gap_pct: Option<f64>,
+    /// Final SoC.
+    pub soc_final: Option<f64>,
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// The cases, cycle-major in the order of the spec.
+    pub cases: Vec<Case>,
+    /// The trip-distance experiment, cycle-major.
+    pub estimate: Vec<EstimatePoint>,
 }
 
 /// One row of the summary: a cycle × strategy case.
@@ -223,13 +264,15 @@ fn run_case(
 /// advance a progress bar. Once `stop` is set no new case starts; the cases not
 /// started are returned with status `skipped`. Rows come back in the order of
 /// `spec` (cycle-major), with `gap_pct` filled in against each cycle's DP row.
+/// `on_estimate` is called after each run of the trip-distance experiment.
 pub fn run(
     model: &Model,
     spec: &RunSpec,
     stop: &AtomicBool,
     on_case: &(dyn Fn(&Case) + Sync),
-) -> Vec<Case> {
-    let mut per_cycle: Vec<Vec<Case>> = spec
+    on_estimate: &(dyn Fn(&EstimatePoint) + Sync),
+) -> RunOutput {
+    let per_cycle: Vec<(Vec<Case>, Vec<EstimatePoint>)> = spec
         .cycles
         .par_iter()
         .map(|c| {
@@ -242,7 +285,10 @@ pub fn run(
                     .collect()
             };
             if stop.load(Ordering::Relaxed) {
-                return all("skipped", "interrupted before it started".to_string(), 0.0);
+                return (
+                    all("skipped", "interrupted before it started".to_string(), 0.0),
+                    Vec::new(),
+                );
             }
             let prepared = cycle::resolve(c)
                 .map_err(|e| ("error", e.to_string()))
@@ -255,10 +301,11 @@ pub fn run(
                 Err((status, msg)) => {
                     let cases = all(status, msg, started.elapsed().as_secs_f64());
                     cases.iter().for_each(on_case);
-                    return cases;
+                    return (cases, Vec::new());
                 }
             };
-            spec.strategies
+            let mut cases: Vec<Case> = spec
+                .strategies
                 .iter()
                 .map(|s| {
                     if stop.load(Ordering::Relaxed) {
@@ -270,23 +317,85 @@ pub fn run(
                     on_case(&case);
                     case
                 })
-                .collect()
+                .collect();
+            let dp = cases
+                .iter()
+                .find(|c| c.row.strategy == "dp" && c.row.status == "ok")
+                .map(|c| &c.row);
+            let dp_fuel = dp.and_then(|r| r.fuel_corrected_g);
+            let target_active = dp.and_then(|r| r.soc_final).is_some_and(|soc| {
+                soc <= model.vehicle.config.battery.soc_final + TARGET_ACTIVE_TOL
+            });
+            for case in &mut cases {
+                if case.row.strategy != "dp" {
+                    case.row.gap_pct = gap_pct(dp_fuel, case.row.fuel_corrected_g);
+                    case.row.gap_g = dp_fuel.zip(case.row.fuel_corrected_g).map(|(d, f)| f - d);
+                }
+            }
+            let estimate = if target_active {
+                estimate_study(model, &cycle, &tables, c, dp_fuel, spec, stop, on_estimate)
+            } else {
+                Vec::new()
+            };
+            (cases, estimate)
         })
         .collect();
-    for cases in &mut per_cycle {
-        let dp = cases
-            .iter()
-            .find(|c| c.row.strategy == "dp" && c.row.status == "ok")
-            .and_then(|c| c.row.fuel_corrected_g);
-        for c in cases.iter_mut() {
-            if c.row.strategy != "dp" {
-                c.row.gap_pct = match (dp, c.row.fuel_corrected_g) {
-                    (Some(d), Some(f)) if d > 0.0 => Some(100.0 * (f - d) / d),
-                    _ => None,
-                };
-                c.row.gap_g = dp.zip(c.row.fuel_corrected_g).map(|(d, f)| f - d);
-            }
-        }
+    let (cases, estimate): (Vec<_>, Vec<_>) = per_cycle.into_iter().unzip();
+    RunOutput {
+        cases: cases.into_iter().flatten().collect(),
+        estimate: estimate.into_iter().flatten().collect(),
     }
-    per_cycle.into_iter().flatten().collect()
+}
+
+/// The gap of `fuel` to the DP's `dp` [%], where the DP burns fuel at all.
+fn gap_pct(dp: Option<f64>, fuel: Option<f64>) -> Option<f64> {
+    match (dp, fuel) {
+        (Some(d), Some(f)) if d > 0.0 => Some(100.0 * (f - d) / d),
+        _ => None,
+    }
+}
+
+/// The trip-distance experiment on one cycle: ecms-blended given an estimate
+/// `(1 + e/100)` times the true distance, for every `e` of the spec.
+#[allow(clippy::too_many_arguments)]
+fn estimate_study(
+    model: &Model,
+    cycle: &DriveCycle,
+    tables: &[CandidateTable],
+    name: &str,
+    dp_fuel: Option<f64>,
+    spec: &RunSpec,
+    stop: &AtomicBool,
+    on_estimate: &(dyn Fn(&EstimatePoint) + Sync),
+) -> Vec<EstimatePoint> {
+    let distance_m = cycle.distance_m();
+    let mut points = Vec::new();
+    for &e in &spec.estimate_errors_pct {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let estimate_m = distance_m * (1.0 + e / 100.0);
+        let opts = SimOptions {
+            estimated_distance_m: Some(estimate_m),
+            ..SimOptions::default()
+        };
+        let metrics = strategy::build("ecms-blended", &spec.settings, None)
+            .ok()
+            .and_then(|mut s| {
+                simulate_tables(model, cycle, tables, s.as_mut(), &opts, Instant::now()).ok()
+            })
+            .map(|r| r.metrics);
+        let fuel = metrics.as_ref().map(|m| m.fuel_corrected_g);
+        let point = EstimatePoint {
+            cycle: name.to_string(),
+            error_pct: e,
+            estimate_km: estimate_m / 1e3,
+            fuel_corrected_g: fuel,
+            gap_pct: gap_pct(dp_fuel, fuel),
+            soc_final: metrics.map(|m| m.soc_final),
+        };
+        on_estimate(&point);
+        points.push(point);
+    }
+    points
 }

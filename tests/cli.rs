@@ -494,7 +494,8 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
         "time_s,speed_mps\n0,0\n1,0\n2,40\n",
     );
     let out_dir = dir.path().join("run");
-    let cycles = format!("nedc*5,{}", rocket.display());
+    // 6 × NEDC (66 km) is beyond the electric range: every report section runs.
+    let cycles = format!("nedc*6,{}", rocket.display());
     let out = emsbench(&[
         "run",
         "--out",
@@ -506,11 +507,11 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
         "--soc-step",
         "0.002",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // The failed cases are rows; the run says so with exit status 2.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("4 case(s) failed"), "{stderr}");
+    assert!(stderr.contains("rocket.csv / dp: infeasible"), "{stderr}");
     let rows: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
             .unwrap();
@@ -536,7 +537,7 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
         ] {
             assert!(r.get(key).is_some(), "row lacks {key}: {r}");
         }
-        if r["cycle"] == "nedc*5" {
+        if r["cycle"] == "nedc*6" {
             assert_eq!(r["status"], "ok", "{r}");
             if r["strategy"] == "dp" {
                 assert!(r["gap_pct"].is_null());
@@ -552,7 +553,49 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
     }
     let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    assert!(out_dir.join("trajectories").join("nedcx5__dp.csv").exists());
+    assert!(out_dir.join("trajectories").join("nedcx6__dp.csv").exists());
+    // The report: every section, with its charts written as PNGs.
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    for section in [
+        "## Gap to the optimum",
+        "## Against the rule-based CDCS",
+        "## Trip-distance estimate",
+        "## Equivalence-factor validation",
+        "### The sweep",
+        "## How the engine and the motors are used (nedc\\*6)",
+        "## Every case",
+    ] {
+        assert!(report.contains(section), "report lacks {section}");
+    }
+    let charts: Vec<&str> = report
+        .lines()
+        .filter_map(|l| l.strip_prefix("![")?.split("](").nth(1)?.strip_suffix(')'))
+        .collect();
+    for chart in [
+        "charts/gap_pct.png",
+        "charts/estimate.png",
+        "charts/ef_validation.png",
+        "charts/sweep.png",
+        "charts/engine_map_nedcx6.png",
+        "charts/machine_use_nedcx6.png",
+        "charts/cycle_nedcx6.png",
+        "charts/s_nedcx6.png",
+    ] {
+        assert!(charts.contains(&chart), "report lacks {chart}: {charts:?}");
+    }
+    for chart in &charts {
+        let bytes = std::fs::read(out_dir.join(chart)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{chart}");
+    }
+    // Nothing temporary left behind.
+    let leftovers: Vec<_> = std::fs::read_dir(out_dir.join("charts"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let estimate = std::fs::read_to_string(out_dir.join("estimate.csv")).unwrap();
+    assert_eq!(estimate.lines().count(), 1 + 13, "{estimate}");
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("run.json")).unwrap()).unwrap();
     assert!(run["vehicle_toml"].as_str().unwrap().contains("[battery]"));

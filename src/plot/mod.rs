@@ -12,6 +12,12 @@ use plotters::style::{register_font, FontStyle};
 
 use crate::analysis::SweepResult;
 
+mod bars;
+mod engine_map;
+
+pub use bars::{bar_chart, Bars};
+pub use engine_map::{engine_map_panels, EfficiencyGrid, MapPanel};
+
 /// DejaVu Sans (Bitstream Vera licence, see `DejaVuSans-LICENSE.txt` beside it).
 static FONT: &[u8] = include_bytes!("DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -51,8 +57,12 @@ pub enum Mark {
     Line,
     /// A thick line (the reference, e.g. DP).
     Bold,
+    /// A wide band (a reference another series is drawn inside of).
+    Wide,
     /// Dots.
     Points,
+    /// Small translucent dots (dense scatter: thousands of samples).
+    Dots,
 }
 
 /// One series of a chart.
@@ -79,10 +89,14 @@ pub struct Chart {
     pub y_label: String,
     /// Series in drawing order.
     pub series: Vec<Series>,
-    /// Where the legend goes.
-    pub legend: SeriesLabelPosition,
+    /// Where the legend goes; `None` for no legend (e.g. lower panels of a stack).
+    pub legend: Option<SeriesLabelPosition>,
     /// Force the y range to include 0.
     pub y_from_zero: bool,
+    /// A fixed y range (values outside are clamped to its edges); `None` fits the data.
+    pub y_range: Option<(f64, f64)>,
+    /// Categorical x axis: x = 0, 1, … are labelled with these names.
+    pub x_names: Option<Vec<String>>,
 }
 
 impl Chart {
@@ -97,8 +111,10 @@ impl Chart {
             x_label: x_label.into(),
             y_label: y_label.into(),
             series: Vec::new(),
-            legend: SeriesLabelPosition::UpperRight,
+            legend: Some(SeriesLabelPosition::UpperRight),
             y_from_zero: false,
+            y_range: None,
+            x_names: None,
         }
     }
 
@@ -154,7 +170,7 @@ fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
 pub fn render(
     path: &Path,
     size: (u32, u32),
-    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
+    draw: impl FnOnce(&Area) -> Result<(), String>,
 ) -> Result<(), PlotError> {
     register();
     let err = |message: String| PlotError {
@@ -177,11 +193,21 @@ pub fn render(
     }
 }
 
+/// The drawing area every chart is drawn on.
+pub type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// Formats a categorical axis position: the name at an integer position, nothing
+/// between.
+fn category_label(names: &[String], x: f64) -> String {
+    let i = x.round();
+    if (x - i).abs() > 1e-6 || i < 0.0 {
+        return String::new();
+    }
+    names.get(i as usize).cloned().unwrap_or_default()
+}
+
 /// Draws an x–y chart on an area.
-pub fn draw_chart(
-    area: &DrawingArea<BitMapBackend, plotters::coord::Shift>,
-    chart: &Chart,
-) -> Result<(), String> {
+pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
     let xs = chart
         .series
@@ -191,23 +217,35 @@ pub fn draw_chart(
         .series
         .iter()
         .flat_map(|s| s.points.iter().map(|p| p.1));
-    let (x0, x1) = range(xs, false);
-    let (y0, y1) = range(ys, chart.y_from_zero);
+    let (x0, x1) = match &chart.x_names {
+        Some(names) => (-0.5, names.len() as f64 - 0.5),
+        None => range(xs, false),
+    };
+    let (y0, y1) = chart
+        .y_range
+        .unwrap_or_else(|| range(ys, chart.y_from_zero));
     let mut c = ChartBuilder::on(area)
-        .caption(&chart.title, (FAMILY, 26))
+        .caption(&chart.title, (FAMILY, 24))
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc(&chart.x_label)
+    let names = chart.x_names.clone().unwrap_or_default();
+    let label_x = |x: &f64| category_label(&names, *x);
+    let mut mesh = c.configure_mesh();
+    mesh.x_desc(&chart.x_label)
         .y_desc(&chart.y_label)
         .axis_desc_style((FAMILY, 18))
         .label_style((FAMILY, 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|x| e(&x))?;
+        .light_line_style(RGBColor(235, 235, 235));
+    if chart.x_names.is_some() {
+        mesh.x_labels(names.len() + 1)
+            .x_label_formatter(&label_x)
+            .disable_x_mesh();
+    }
+    mesh.draw().map_err(|x| e(&x))?;
+    let clamp = |y: f64| y.clamp(y0, y1);
     for s in &chart.series {
         let pts: Vec<(f64, f64)> = s
             .points
@@ -217,8 +255,13 @@ pub fn draw_chart(
             .collect();
         let color = s.color;
         match s.mark {
-            Mark::Line | Mark::Bold => {
-                let width = if s.mark == Mark::Bold { 3 } else { 2 };
+            Mark::Line | Mark::Bold | Mark::Wide => {
+                let width = match s.mark {
+                    Mark::Bold => 3,
+                    Mark::Wide => 8,
+                    _ => 2,
+                };
+                let pts = pts.into_iter().map(|(x, y)| (x, clamp(y)));
                 c.draw_series(LineSeries::new(pts, color.stroke_width(width)))
                     .map_err(|x| e(&x))?
                     .label(&s.name)
@@ -227,21 +270,49 @@ pub fn draw_chart(
                     });
             }
             Mark::Points => {
-                c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                let inside = pts.into_iter().filter(|p| (y0..=y1).contains(&p.1));
+                c.draw_series(inside.map(|p| Circle::new(p, 4, color.filled())))
+                    .map_err(|x| e(&x))?
+                    .label(&s.name)
+                    .legend(move |(x, y)| Circle::new((x + 12, y), 4, color.filled()));
+            }
+            Mark::Dots => {
+                let inside = pts.into_iter().filter(|p| (y0..=y1).contains(&p.1));
+                let style = color.mix(0.45).filled();
+                c.draw_series(inside.map(|p| Circle::new(p, 2, style)))
                     .map_err(|x| e(&x))?
                     .label(&s.name)
                     .legend(move |(x, y)| Circle::new((x + 12, y), 4, color.filled()));
             }
         }
     }
-    c.configure_series_labels()
-        .position(chart.legend.clone())
-        .label_font((FAMILY, 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(&x))?;
+    if let Some(pos) = &chart.legend {
+        c.configure_series_labels()
+            .position(pos.clone())
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
     Ok(())
+}
+
+/// Writes charts as panels of one PNG: `rows × cols` areas of `panel` pixels each,
+/// filled row by row (extra areas stay blank).
+pub fn panels(
+    charts: &[Chart],
+    (rows, cols): (usize, usize),
+    panel: (u32, u32),
+    path: &Path,
+) -> Result<(), PlotError> {
+    let size = (panel.0 * cols as u32, panel.1 * rows as u32);
+    render(path, size, |root| {
+        for (area, chart) in root.split_evenly((rows, cols)).iter().zip(charts) {
+            draw_chart(area, chart)?;
+        }
+        Ok(())
+    })
 }
 
 /// Writes one x–y chart as a PNG (1000 × 650).

@@ -1,0 +1,655 @@
+//! The optimality-gap report: `report.md` with its tables and PNG charts, written
+//! into a run's directory.
+//!
+//! Sections: the gap to the DP (cycles beyond and within the electric range), the
+//! comparison with the rule-based CDCS beside the thesis's figures, the
+//! drive-cycle layout (trip2 vs trip3), the trip-distance estimate, the
+//! equivalence-factor validation and sweep, per-cycle charts, the engine's
+//! operating points, and every case.
+
+pub mod figures;
+pub mod tables;
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use rayon::prelude::*;
+
+use crate::analysis::SweepResult;
+use crate::model::Model;
+use crate::plot::{self, PlotError};
+use crate::run::{Case, EstimatePoint};
+use tables::{Cases, BASELINE, THESIS_SWEEP, THESIS_VS_RULE};
+
+pub use tables::GapAverage;
+
+/// What the report is made from.
+#[derive(Debug, Clone, Copy)]
+pub struct ReportInput<'a> {
+    /// Run id (the directory name).
+    pub run_id: &'a str,
+    /// The command line.
+    pub command: &'a str,
+    /// Wall time of the cases [s].
+    pub wall_s: f64,
+    /// Whether the run was interrupted.
+    pub interrupted: bool,
+    /// DP grid spacing.
+    pub soc_step: f64,
+    /// The model every case ran on.
+    pub model: &'a Model,
+    /// The cases.
+    pub cases: &'a [Case],
+    /// The trip-distance experiment.
+    pub estimate: &'a [EstimatePoint],
+    /// The equivalence-factor sweep, if it ran.
+    pub sweep: Option<&'a SweepResult>,
+}
+
+/// What was written.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// The charts, relative to the run directory.
+    pub charts: Vec<String>,
+    /// Average gaps over the cycles beyond the electric range.
+    pub gap_averages: Vec<GapAverage>,
+}
+
+/// A report could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A chart failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// The markdown could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+/// Charts live here, relative to the run directory.
+const CHART_DIR: &str = "charts";
+
+/// Cycle the single-cycle figures (operating points, machine use) are drawn for:
+/// trip1 (the thesis's figure 6.1) if it ran, else the first cycle beyond the
+/// electric range, else the first cycle with a DP.
+fn featured<'a>(c: &Cases<'a>) -> Option<&'a str> {
+    let cycles = c.cycles();
+    let active = c.active_cycles();
+    cycles
+        .iter()
+        .find(|&&n| n == "trip1" && c.case(n, "dp").is_some())
+        .or_else(|| active.first())
+        .or_else(|| cycles.iter().find(|n| c.case(n, "dp").is_some()))
+        .or_else(|| cycles.first())
+        .copied()
+}
+
+/// File-name stem of a cycle spec (`nedc*5` → `nedcx5`, `a+b` → `a-b`).
+pub fn file_stem(s: &str) -> String {
+    s.chars()
+        .map(|c| match c {
+            '*' => 'x',
+            c if c.is_ascii_alphanumeric() || c == '-' || c == '_' => c,
+            _ => '-',
+        })
+        .collect()
+}
+
+/// A name as markdown text (`nedc*5` must not start emphasis).
+fn md_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if matches!(c, '*' | '_' | '|' | '`' | '[' | ']') {
+            out.push('\\');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// One chart to draw: its file (relative) and how.
+type Job<'a> = (
+    String,
+    Box<dyn Fn(&Path) -> Result<(), PlotError> + Send + Sync + 'a>,
+);
+
+fn f(x: Option<f64>, p: usize) -> String {
+    x.filter(|v| v.is_finite())
+        .map_or("—".to_string(), |v| format!("{v:.p$}"))
+}
+
+fn signed(x: Option<f64>, p: usize) -> String {
+    x.filter(|v| v.is_finite())
+        .map_or("—".to_string(), |v| format!("{v:+.p$}"))
+}
+
+fn table(out: &mut String, head: &[String], rows: &[Vec<String>]) {
+    let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
+    out.push_str(&line(head));
+    out.push_str(&line(&vec!["---".to_string(); head.len()]));
+    for r in rows {
+        out.push_str(&line(r));
+    }
+    out.push('\n');
+}
+
+fn image(out: &mut String, alt: &str, file: &str) {
+    let _ = writeln!(out, "![{alt}]({file})\n");
+}
+
+/// Writes `report.md` and its charts into `dir`.
+pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
+    let soc_target = r.model.vehicle.config.battery.soc_final;
+    let c = Cases::new(r.cases, soc_target);
+    let active = c.active_cycles();
+    let inactive = c.inactive_cycles();
+    let scored = c.scored();
+    let s_sustain = r.sweep.map(|s| s.s_sustain);
+    let mut jobs: Vec<Job> = Vec::new();
+    let mut md = String::new();
+    let chart_path = |name: &str| format!("{CHART_DIR}/{name}.png");
+
+    let _ = writeln!(md, "# emsbench report — run {}\n", r.run_id);
+    let ok = r.cases.iter().filter(|c| c.row.status == "ok").count();
+    let _ = writeln!(
+        md,
+        "`{}`\n\n{} cases ({} ok) on {} cycles × {} strategies in {:.1} s; DP grid {} % SoC \
+         (grid tolerance {:.2} %); fuel corrected for ending below SoC {:.2} at s = {:.3}.{}\n",
+        r.command,
+        r.cases.len(),
+        ok,
+        c.cycles().len(),
+        c.strategies().len(),
+        r.wall_s,
+        100.0 * r.soc_step,
+        100.0 * crate::solver::grid_tolerance(r.soc_step),
+        soc_target,
+        crate::sim::S_CORRECTION,
+        if r.interrupted {
+            "\n\n**This run was interrupted: cases marked `skipped` did not run.**"
+        } else {
+            ""
+        }
+    );
+    md.push_str(
+        "Every strategy and the DP run on the same vehicle model and the same per-step \
+         candidate table, so a gap measures the strategy alone. The gap is \
+         `(m_corr − m_DP) / m_DP` on corrected fuel; a negative gap larger than the DP's \
+         grid tolerance would be a bug. Machine, vehicle and settings: `run.json`; every \
+         figure below: `summary.csv`, `trajectories/`.\n\n",
+    );
+
+    // --- Gap to the optimum.
+    md.push_str("## Gap to the optimum\n\n");
+    let averages = tables::gap_averages(&c);
+    if active.is_empty() {
+        md.push_str(
+            "No cycle of this run ends on the SoC target under the DP (all are within the \
+             electric range, or the DP did not run), so there is no relative gap; see the \
+             gap in grams below.\n\n",
+        );
+    } else {
+        let _ = writeln!(
+            md,
+            "Cycles longer than the electric range (the DP ends on the SoC target). Gap of \
+             the corrected fuel to the DP [%]:\n"
+        );
+        let mut head = vec![
+            "cycle".into(),
+            "km".into(),
+            "DP g".into(),
+            "DP L/100 km".into(),
+        ];
+        head.extend(scored.iter().map(|s| format!("{s} %")));
+        let mut rows: Vec<Vec<String>> = active
+            .iter()
+            .map(|cy| {
+                let dp = c.row(cy, "dp");
+                let mut row = vec![
+                    md_escape(cy),
+                    f(dp.and_then(|d| d.distance_km), 1),
+                    f(dp.and_then(|d| d.fuel_corrected_g), 1),
+                    f(dp.and_then(|d| d.fuel_l_per_100km), 2),
+                ];
+                row.extend(
+                    scored
+                        .iter()
+                        .map(|s| signed(c.row(cy, s).and_then(|x| x.gap_pct), 2)),
+                );
+                row
+            })
+            .collect();
+        let mut mean_row = vec![
+            "**mean**".into(),
+            String::new(),
+            String::new(),
+            String::new(),
+        ];
+        mean_row.extend(
+            averages
+                .iter()
+                .map(|a| format!("**{}**", signed(a.mean_pct, 2))),
+        );
+        let mut max_row = vec!["max".into(), String::new(), String::new(), String::new()];
+        max_row.extend(averages.iter().map(|a| signed(a.max_pct, 2)));
+        rows.push(mean_row);
+        rows.push(max_row);
+        table(&mut md, &head, &rows);
+        let file = chart_path("gap_pct");
+        image(&mut md, "gap to DP per cycle [%]", &file);
+        let bars = figures::gap_bars(&c, &active, true);
+        jobs.push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
+    }
+    if !inactive.is_empty() {
+        md.push_str(
+            "Cycles within the electric range: the DP ends above the target and burns little \
+             or no fuel, so the gap is given in grams of corrected fuel:\n\n",
+        );
+        let mut head = vec!["cycle".into(), "km".into(), "DP g".into()];
+        head.extend(scored.iter().map(|s| format!("{s} g")));
+        let rows: Vec<Vec<String>> = inactive
+            .iter()
+            .map(|cy| {
+                let dp = c.row(cy, "dp");
+                let mut row = vec![
+                    md_escape(cy),
+                    f(dp.and_then(|d| d.distance_km), 1),
+                    f(dp.and_then(|d| d.fuel_corrected_g), 1),
+                ];
+                row.extend(
+                    scored
+                        .iter()
+                        .map(|s| signed(c.row(cy, s).and_then(|x| x.gap_g), 1)),
+                );
+                row
+            })
+            .collect();
+        table(&mut md, &head, &rows);
+        let file = chart_path("gap_g");
+        image(&mut md, "gap to DP per cycle [g]", &file);
+        let bars = figures::gap_bars(&c, &inactive, false);
+        jobs.push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
+    }
+
+    // --- Against the rule-based CDCS.
+    md.push_str("## Against the rule-based CDCS (thesis Table 6.4)\n\n");
+    if active.is_empty() || !c.strategies().contains(&BASELINE) {
+        md.push_str("Needs rule-cdcs and at least one cycle beyond the electric range.\n\n");
+    } else {
+        md.push_str(
+            "Change in corrected fuel and in accumulated battery losses `∫R·i² dt` against \
+             rule-cdcs, per cycle beyond the electric range, and the thesis's averages beside \
+             ours. The thesis's model, car and logged trips differ from this benchmark's \
+             (public cycles composed into trips, a published-parameter model), so it is the \
+             direction and order of the changes that compare, not the digits.\n\n",
+        );
+        let vs = tables::vs_baseline(&c);
+        let summary_head: Vec<String> = [
+            "strategy",
+            "mean fuel %",
+            "mean losses %",
+            "thesis fuel %",
+            "thesis losses %",
+        ]
+        .map(String::from)
+        .to_vec();
+        let summary_rows: Vec<Vec<String>> = vs
+            .iter()
+            .map(|v| {
+                let thesis = THESIS_VS_RULE.iter().find(|t| t.0 == v.strategy);
+                vec![
+                    v.strategy.clone(),
+                    format!("**{}**", signed(v.fuel_mean_pct, 1)),
+                    format!("**{}**", signed(v.loss_mean_pct, 1)),
+                    thesis.map_or("—".into(), |t| format!("{:+.1}", t.1)),
+                    thesis.map_or("—".into(), |t| format!("{:+.1}", t.2)),
+                ]
+            })
+            .collect();
+        table(&mut md, &summary_head, &summary_rows);
+        md.push_str("Per cycle:\n\n");
+        let mut per_head = vec!["cycle".to_string()];
+        for v in &vs {
+            per_head.push(format!("{} fuel %", v.strategy));
+            per_head.push(format!("{} losses %", v.strategy));
+        }
+        let per_rows: Vec<Vec<String>> = active
+            .iter()
+            .enumerate()
+            .map(|(i, cy)| {
+                let mut row = vec![md_escape(cy)];
+                for v in &vs {
+                    row.push(signed(v.fuel_pct[i], 1));
+                    row.push(signed(v.loss_pct[i], 1));
+                }
+                row
+            })
+            .collect();
+        table(&mut md, &per_head, &per_rows);
+    }
+
+    // --- Drive-cycle layout.
+    md.push_str("## Drive-cycle layout: trip2 (city first) vs trip3 (highway first)\n\n");
+    let (a, b) = ("trip2", "trip3");
+    if c.row(a, "dp").is_none() || c.row(b, "dp").is_none() {
+        md.push_str("Needs trip2 and trip3 (with the DP) in the run.\n\n");
+    } else {
+        md.push_str(
+            "The same segments in the opposite order. The DP sees the whole trip, so its \
+             fuel hardly depends on the order; a causal strategy that discharges by distance \
+             pays for spending charge in the wrong place.\n\n",
+        );
+        let head: Vec<String> = [
+            "strategy",
+            "trip2 g",
+            "trip3 g",
+            "trip3 − trip2 %",
+            "trip2 gap %",
+            "trip3 gap %",
+            "trip2 losses kJ",
+            "trip3 losses kJ",
+            "trip2 starts",
+            "trip3 starts",
+        ]
+        .map(String::from)
+        .to_vec();
+        let rows: Vec<Vec<String>> = c
+            .strategies()
+            .iter()
+            .map(|s| {
+                let (ra, rb) = (c.row(a, s), c.row(b, s));
+                let g = |r: Option<&crate::run::Row>| r.and_then(|r| r.fuel_corrected_g);
+                vec![
+                    s.to_string(),
+                    f(g(ra), 1),
+                    f(g(rb), 1),
+                    signed(tables::change_pct(g(rb), g(ra)), 2),
+                    signed(ra.and_then(|r| r.gap_pct), 2),
+                    signed(rb.and_then(|r| r.gap_pct), 2),
+                    f(ra.and_then(|r| r.battery_loss_kj), 0),
+                    f(rb.and_then(|r| r.battery_loss_kj), 0),
+                    ra.and_then(|r| r.engine_starts)
+                        .map_or("—".into(), |n| n.to_string()),
+                    rb.and_then(|r| r.engine_starts)
+                        .map_or("—".into(), |n| n.to_string()),
+                ]
+            })
+            .collect();
+        table(&mut md, &head, &rows);
+        md.push_str("SoC and fuel along both trips: see the per-cycle charts below.\n\n");
+    }
+
+    // --- Trip-distance estimate.
+    md.push_str("## Trip-distance estimate\n\n");
+    let est = tables::estimate_table(r.estimate);
+    if est.rows.is_empty() {
+        md.push_str(
+            "Not run: it needs the DP and a cycle beyond the electric range (and was skipped \
+             if the run was interrupted).\n\n",
+        );
+    } else {
+        md.push_str(
+            "ecms-blended spreads the charge linearly over the distance it is told the trip \
+             will last. Here it is rerun with estimates from −30 % to +30 % of the true \
+             distance on every cycle beyond the electric range; the curve is its gap to the \
+             DP. Too short an estimate empties the battery early and ends on the engine; too \
+             long a one leaves charge unused (which the correction does not refund).\n\n",
+        );
+        let mut head = vec!["cycle".to_string()];
+        head.extend(est.errors_pct.iter().map(|e| format!("{e:+.0} %")));
+        let mut rows: Vec<Vec<String>> = est
+            .rows
+            .iter()
+            .map(|(cy, gaps)| {
+                let mut row = vec![md_escape(cy)];
+                row.extend(gaps.iter().map(|g| signed(*g, 2)));
+                row
+            })
+            .collect();
+        let mut mean_row = vec!["**mean**".to_string()];
+        mean_row.extend(est.mean.iter().map(|g| format!("**{}**", signed(*g, 2))));
+        rows.push(mean_row);
+        table(&mut md, &head, &rows);
+        let file = chart_path("estimate");
+        image(&mut md, "gap against the estimate error", &file);
+        let chart = figures::estimate_chart(&est);
+        jobs.push((file, Box::new(move |p| plot::line_chart(&chart, p))));
+    }
+
+    // --- Equivalence factor.
+    md.push_str("## Equivalence-factor validation\n\n");
+    let v = tables::factor_validation(&c, s_sustain);
+    if v.cycles.is_empty() || v.pmp_s0.iter().all(Option::is_none) {
+        md.push_str("Needs PMP and at least one cycle beyond the electric range.\n\n");
+    } else {
+        md.push_str(
+            "PMP's s0 is the optimal constant co-state of each trip (as an equivalence \
+             factor, `λ = −s·3600·Q·Voc/Q_lhv`). The estimates: the DP's own co-state along \
+             its optimal path converted to s (a check of both solvers), the sweep's \
+             s_sustain (one number for every trip), and the s(t) the causal ECMS variants \
+             actually used — ecms-cdcs only in its charge-sustaining phase, since in charge \
+             depletion its s is driven to 0 on purpose. *Spread* is the standard deviation \
+             of s(t) within a trip (averaged over trips), *across* that of the per-trip \
+             means; *error* is against PMP's s0.\n\n",
+        );
+        let head: Vec<String> = [
+            "estimate",
+            "mean s",
+            "spread within trip",
+            "across trips",
+            "mean error %",
+            "max |error| %",
+        ]
+        .map(String::from)
+        .to_vec();
+        let mut rows = vec![vec![
+            "PMP s0 (reference)".to_string(),
+            f(tables::mean(v.pmp_s0.iter().copied()), 3),
+            "0".into(),
+            f(tables::std_dev(v.pmp_s0.iter().copied()), 3),
+            "0".into(),
+            "0".into(),
+        ]];
+        rows.extend(v.estimates.iter().map(|e| {
+            vec![
+                e.name.clone(),
+                f(e.mean, 3),
+                f(e.spread, 3),
+                f(e.across, 3),
+                signed(e.error_pct, 1),
+                f(e.max_abs_error_pct, 1),
+            ]
+        }));
+        table(&mut md, &head, &rows);
+        let mut head = vec!["cycle".to_string(), "PMP s0".to_string()];
+        head.extend(v.estimates.iter().map(|e| e.name.clone()));
+        let rows: Vec<Vec<String>> = v
+            .cycles
+            .iter()
+            .enumerate()
+            .map(|(i, cy)| {
+                let mut row = vec![md_escape(cy), f(v.pmp_s0[i], 3)];
+                row.extend(v.estimates.iter().map(|e| {
+                    e.values[i].map_or("—".into(), |(m, sd)| format!("{m:.3} ± {sd:.3}"))
+                }));
+                row
+            })
+            .collect();
+        table(&mut md, &head, &rows);
+        let file = chart_path("ef_validation");
+        image(&mut md, "equivalence-factor estimates", &file);
+        let chart = figures::validation_chart(&v);
+        jobs.push((file, Box::new(move |p| plot::line_chart(&chart, p))));
+    }
+    if let Some(sw) = r.sweep {
+        let _ = writeln!(
+            md,
+            "### The sweep ({}, {} constant-s runs from SoC {:.2})\n",
+            sw.cycle,
+            sw.points.len(),
+            sw.soc_start
+        );
+        md.push_str(
+            "Constant-s ECMS runs give (battery energy, fuel energy) points; the slope of \
+             the charging runs' line is s_dis, that of the discharging runs' line s_chg, and \
+             s_sustain = (s_dis + s_chg)/2 (thesis figure 4.2). The thesis found its values \
+             for its own model; ours are the model's.\n\n",
+        );
+        let head: Vec<String> = ["", "s_dis", "s_chg", "s_sustain"]
+            .map(String::from)
+            .to_vec();
+        let rows = vec![
+            vec![
+                "this model".into(),
+                format!("{:.3}", sw.s_dis),
+                format!("{:.3}", sw.s_chg),
+                format!("{:.3}", sw.s_sustain),
+            ],
+            vec![
+                "thesis".into(),
+                format!("{:.2}", THESIS_SWEEP.0),
+                format!("{:.2}", THESIS_SWEEP.1),
+                format!("{:.2}", THESIS_SWEEP.2),
+            ],
+        ];
+        table(&mut md, &head, &rows);
+        let file = chart_path("sweep");
+        image(&mut md, "equivalence-factor sweep", &file);
+        let sw = sw.clone();
+        jobs.push((file, Box::new(move |p| plot::sweep_chart(&sw, p))));
+    }
+
+    // --- Engine and machines on the featured cycle.
+    if let Some(cy) = featured(&c) {
+        let _ = writeln!(
+            md,
+            "## How the engine and the motors are used ({})\n",
+            md_escape(cy)
+        );
+        md.push_str(
+            "Engine-on operating points of each strategy over the fuel map's brake-efficiency \
+             contours, and the speed profile coloured by which machine delivers the traction \
+             power (thesis figure 6.1: EM where it gives at least twice the engine's power, \
+             ICE for the reverse).\n\n",
+        );
+        let panels = figures::map_panels(&c, cy);
+        let n = panels.len().max(1);
+        let cols = if n > 1 { 2 } else { 1 };
+        let grid_rows = n.div_ceil(cols);
+        let file = chart_path(&format!("engine_map_{}", file_stem(cy)));
+        image(&mut md, "engine operating points", &file);
+        let grid = plot::EfficiencyGrid::of(&r.model.vehicle.engine);
+        jobs.push((
+            file,
+            Box::new(move |p| plot::engine_map_panels(&grid, &panels, (grid_rows, cols), p)),
+        ));
+        let charts = figures::machine_use_panels(&c, cy);
+        let file = chart_path(&format!("machine_use_{}", file_stem(cy)));
+        image(&mut md, "which machine drives", &file);
+        jobs.push((
+            file,
+            Box::new(move |p| plot::panels(&charts, (grid_rows, cols), (800, 450), p)),
+        ));
+    }
+
+    // --- Per cycle.
+    md.push_str("## Per cycle\n\n");
+    md.push_str(
+        "SoC, cumulative fuel and accumulated battery losses against distance for every \
+         strategy (DP bold, black); for cycles beyond the electric range also the \
+         equivalence factor along the trip.\n\n",
+    );
+    for cy in c.cycles() {
+        if c.strategies().iter().all(|s| c.trajectory(cy, s).is_none()) {
+            continue;
+        }
+        let _ = writeln!(md, "### {}\n", md_escape(cy));
+        let file = chart_path(&format!("cycle_{}", file_stem(cy)));
+        image(
+            &mut md,
+            &format!("{}: SoC, fuel, losses", md_escape(cy)),
+            &file,
+        );
+        let charts = figures::cycle_panels(&c, r.model, cy);
+        jobs.push((
+            file,
+            Box::new(move |p| plot::panels(&charts, (3, 1), (1100, 430), p)),
+        ));
+        if c.target_active(cy) {
+            let file = chart_path(&format!("s_{}", file_stem(cy)));
+            image(&mut md, &format!("{}: s(t)", md_escape(cy)), &file);
+            let chart = figures::factor_chart(&c, cy, s_sustain);
+            jobs.push((file, Box::new(move |p| plot::line_chart(&chart, p))));
+        }
+    }
+
+    // --- Every case.
+    md.push_str("## Every case\n\n");
+    let head: Vec<String> = [
+        "cycle",
+        "strategy",
+        "status",
+        "km",
+        "fuel g",
+        "L/100 km",
+        "corrected g",
+        "SoC_N",
+        "gap %",
+        "gap g",
+        "losses kJ",
+        "Ah",
+        "starts",
+        "EV share %",
+        "runtime s",
+    ]
+    .map(String::from)
+    .to_vec();
+    let rows: Vec<Vec<String>> = r
+        .cases
+        .iter()
+        .map(|c| {
+            let w = &c.row;
+            vec![
+                md_escape(&w.cycle),
+                w.strategy.clone(),
+                match &w.message {
+                    Some(m) => format!("{}: {}", w.status, m.replace('|', "/")),
+                    None => w.status.clone(),
+                },
+                f(w.distance_km, 1),
+                f(w.fuel_g, 1),
+                f(w.fuel_l_per_100km, 2),
+                f(w.fuel_corrected_g, 1),
+                f(w.soc_final, 3),
+                signed(w.gap_pct, 2),
+                signed(w.gap_g, 1),
+                f(w.battery_loss_kj, 0),
+                f(w.ah_throughput, 1),
+                w.engine_starts.map_or("—".into(), |n| n.to_string()),
+                f(w.ev_share.map(|x| 100.0 * x), 1),
+                format!("{:.2}", w.runtime_s),
+            ]
+        })
+        .collect();
+    table(&mut md, &head, &rows);
+
+    let results: Vec<Result<String, PlotError>> = jobs
+        .par_iter()
+        .map(|(file, draw)| draw(&dir.join(file)).map(|()| file.clone()))
+        .collect();
+    let charts = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let path = dir.join("report.md");
+    crate::io::write_atomic(&path, md.as_bytes()).map_err(|source| ReportError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(Report {
+        charts,
+        gap_averages: averages,
+    })
+}

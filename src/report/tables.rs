@@ -1,0 +1,428 @@
+//! The numbers of the report: gap tables, the comparison with rule-cdcs, the
+//! drive-cycle layout, the trip-distance experiment and the equivalence-factor
+//! validation. Pure functions of the run's cases, so they can be tested.
+
+use serde::Serialize;
+
+use crate::run::{Case, EstimatePoint, Row, TARGET_ACTIVE_TOL};
+use crate::sim::Trajectory;
+
+/// The baseline the thesis compares against.
+pub const BASELINE: &str = "rule-cdcs";
+
+/// The thesis's results (Table 6.4, averages over its trips): change against the
+/// rule-based CDCS in fuel and in accumulated battery losses [%].
+pub const THESIS_VS_RULE: [(&str, f64, f64); 2] =
+    [("ecms-blended", -4.2, -15.6), ("ecms-cdcs", -1.0, -7.9)];
+
+/// The thesis's sweep on NEDC (section 6.1): s_dis, s_chg, s_sustain.
+pub const THESIS_SWEEP: (f64, f64, f64) = (2.75, 1.85, 2.3);
+
+/// The cases of a run, indexed by cycle and strategy.
+#[derive(Debug, Clone, Copy)]
+pub struct Cases<'a> {
+    cases: &'a [Case],
+    soc_target: f64,
+}
+
+impl<'a> Cases<'a> {
+    /// Wraps a run's cases; `soc_target` is the vehicle's final-SoC target.
+    pub fn new(cases: &'a [Case], soc_target: f64) -> Self {
+        Cases { cases, soc_target }
+    }
+
+    /// Every case.
+    pub fn all(&self) -> &'a [Case] {
+        self.cases
+    }
+
+    /// Cycles in run order.
+    pub fn cycles(&self) -> Vec<&'a str> {
+        unique(self.cases.iter().map(|c| c.row.cycle.as_str()))
+    }
+
+    /// Strategies in run order.
+    pub fn strategies(&self) -> Vec<&'a str> {
+        unique(self.cases.iter().map(|c| c.row.strategy.as_str()))
+    }
+
+    /// Strategies other than the DP.
+    pub fn scored(&self) -> Vec<&'a str> {
+        self.strategies()
+            .into_iter()
+            .filter(|&s| s != "dp")
+            .collect()
+    }
+
+    /// The finished (`ok`) row of a case.
+    pub fn row(&self, cycle: &str, strategy: &str) -> Option<&'a Row> {
+        self.case(cycle, strategy).map(|c| &c.row)
+    }
+
+    /// The finished (`ok`) case.
+    pub fn case(&self, cycle: &str, strategy: &str) -> Option<&'a Case> {
+        self.cases
+            .iter()
+            .find(|c| c.row.cycle == cycle && c.row.strategy == strategy && c.row.status == "ok")
+    }
+
+    /// The trajectory of a finished case.
+    pub fn trajectory(&self, cycle: &str, strategy: &str) -> Option<&'a Trajectory> {
+        self.case(cycle, strategy)
+            .and_then(|c| c.trajectory.as_ref())
+    }
+
+    /// Whether the cycle's DP ends on the SoC target: the trip is longer than the
+    /// electric range, charge is scarce, and a relative gap is meaningful.
+    pub fn target_active(&self, cycle: &str) -> bool {
+        self.row(cycle, "dp")
+            .and_then(|r| r.soc_final)
+            .is_some_and(|soc| soc <= self.soc_target + TARGET_ACTIVE_TOL)
+    }
+
+    /// Cycles whose DP ends on the target, in run order.
+    pub fn active_cycles(&self) -> Vec<&'a str> {
+        self.cycles()
+            .into_iter()
+            .filter(|c| self.target_active(c))
+            .collect()
+    }
+
+    /// Cycles with a DP result that ends above the target (within the electric range).
+    pub fn inactive_cycles(&self) -> Vec<&'a str> {
+        self.cycles()
+            .into_iter()
+            .filter(|c| self.row(c, "dp").is_some() && !self.target_active(c))
+            .collect()
+    }
+}
+
+fn unique<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for s in it {
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    }
+    out
+}
+
+/// Mean of the present values, `None` if there are none.
+pub fn mean(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = values
+        .into_iter()
+        .flatten()
+        .filter(|x| x.is_finite())
+        .collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Population standard deviation of the present values.
+pub fn std_dev(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = values
+        .into_iter()
+        .flatten()
+        .filter(|x| x.is_finite())
+        .collect();
+    let m = mean(v.iter().copied().map(Some))?;
+    Some((v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt())
+}
+
+/// Relative change of `x` against `base` [%].
+pub fn change_pct(x: Option<f64>, base: Option<f64>) -> Option<f64> {
+    match (x, base) {
+        (Some(x), Some(b)) if b.abs() > 0.0 => Some(100.0 * (x - b) / b),
+        _ => None,
+    }
+}
+
+/// A strategy's average gap over the cycles whose DP ends on the target.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GapAverage {
+    /// Strategy.
+    pub strategy: String,
+    /// Mean gap [%].
+    pub mean_pct: Option<f64>,
+    /// Largest gap [%].
+    pub max_pct: Option<f64>,
+    /// Cycles averaged.
+    pub cycles: usize,
+}
+
+/// Mean and largest gap of each scored strategy over the target-active cycles.
+pub fn gap_averages(c: &Cases) -> Vec<GapAverage> {
+    let cycles = c.active_cycles();
+    c.scored()
+        .into_iter()
+        .map(|s| {
+            let gaps: Vec<Option<f64>> = cycles
+                .iter()
+                .map(|cy| c.row(cy, s).and_then(|r| r.gap_pct))
+                .collect();
+            GapAverage {
+                strategy: s.to_string(),
+                mean_pct: mean(gaps.iter().copied()),
+                max_pct: gaps.iter().flatten().copied().reduce(f64::max),
+                cycles: gaps.iter().flatten().count(),
+            }
+        })
+        .collect()
+}
+
+/// A strategy's change in fuel and battery losses against the baseline.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VsBaseline {
+    /// Strategy.
+    pub strategy: String,
+    /// Change in corrected fuel per cycle [%], in the order of the active cycles.
+    pub fuel_pct: Vec<Option<f64>>,
+    /// Change in battery losses per cycle [%].
+    pub loss_pct: Vec<Option<f64>>,
+    /// Mean change in fuel [%].
+    pub fuel_mean_pct: Option<f64>,
+    /// Mean change in battery losses [%].
+    pub loss_mean_pct: Option<f64>,
+}
+
+/// Changes of every scored strategy (and the DP) against rule-cdcs over the
+/// target-active cycles (thesis Table 6.4).
+pub fn vs_baseline(c: &Cases) -> Vec<VsBaseline> {
+    let cycles = c.active_cycles();
+    c.strategies()
+        .into_iter()
+        .filter(|&s| s != BASELINE)
+        .map(|s| {
+            let per = |f: fn(&Row) -> Option<f64>| -> Vec<Option<f64>> {
+                cycles
+                    .iter()
+                    .map(|cy| change_pct(c.row(cy, s).and_then(f), c.row(cy, BASELINE).and_then(f)))
+                    .collect()
+            };
+            let fuel_pct = per(|r| r.fuel_corrected_g);
+            let loss_pct = per(|r| r.battery_loss_kj);
+            VsBaseline {
+                strategy: s.to_string(),
+                fuel_mean_pct: mean(fuel_pct.iter().copied()),
+                loss_mean_pct: mean(loss_pct.iter().copied()),
+                fuel_pct,
+                loss_pct,
+            }
+        })
+        .collect()
+}
+
+/// Per step the time step [s] of a trajectory (the last sample has none).
+fn step_durations(t: &Trajectory) -> impl Iterator<Item = f64> + '_ {
+    t.samples.windows(2).map(|w| w[1].time_s - w[0].time_s)
+}
+
+/// Cumulative fuel including start fuel [g] at every sample, against distance [km].
+pub fn cumulative_fuel(t: &Trajectory, start_fuel_g: f64) -> Vec<(f64, f64)> {
+    let mut acc = 0.0;
+    let mut out = Vec::with_capacity(t.samples.len());
+    out.push((t.samples[0].distance_m / 1e3, 0.0));
+    for (k, dt) in step_durations(t).enumerate() {
+        acc += t.samples[k].fuel_gps * dt;
+        if t.starts.get(k).copied().unwrap_or(false) {
+            acc += start_fuel_g;
+        }
+        out.push((t.samples[k + 1].distance_m / 1e3, acc));
+    }
+    out
+}
+
+/// Accumulated battery losses `∫ R·i² dt` [kJ] against distance [km] (thesis eq. 6.7).
+pub fn cumulative_loss(t: &Trajectory) -> Vec<(f64, f64)> {
+    let mut acc = 0.0;
+    let mut out = Vec::with_capacity(t.samples.len());
+    out.push((t.samples[0].distance_m / 1e3, 0.0));
+    for (k, dt) in step_durations(t).enumerate() {
+        acc += t.battery[k].loss_w * dt / 1e3;
+        out.push((t.samples[k + 1].distance_m / 1e3, acc));
+    }
+    out
+}
+
+/// Mean and standard deviation of a strategy's `s` over the steps where it has
+/// one; `from_soc` restricts it to steps at or below that SoC (the
+/// charge-sustaining phase of a CDCS strategy).
+pub fn s_stats(t: &Trajectory, below_soc: Option<f64>) -> Option<(f64, f64)> {
+    let steps = t.samples.len().saturating_sub(1);
+    let s: Vec<Option<f64>> = t.samples[..steps]
+        .iter()
+        .filter(|x| below_soc.is_none_or(|b| x.soc <= b))
+        .map(|x| x.s)
+        .collect();
+    Some((mean(s.iter().copied())?, std_dev(s.iter().copied())?))
+}
+
+/// One estimate of the equivalence factor on one cycle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FactorEstimate {
+    /// What it is.
+    pub name: String,
+    /// Per active cycle: mean value and spread (standard deviation over the trip).
+    pub values: Vec<Option<(f64, f64)>>,
+    /// Mean over cycles.
+    pub mean: Option<f64>,
+    /// Mean within-trip spread.
+    pub spread: Option<f64>,
+    /// Standard deviation of the per-cycle means across cycles.
+    pub across: Option<f64>,
+    /// Mean signed error against PMP's s0 [%].
+    pub error_pct: Option<f64>,
+    /// Largest absolute error against PMP's s0 [%].
+    pub max_abs_error_pct: Option<f64>,
+}
+
+impl FactorEstimate {
+    fn new(name: &str, values: Vec<Option<(f64, f64)>>, reference: &[Option<f64>]) -> Self {
+        let errors: Vec<Option<f64>> = values
+            .iter()
+            .zip(reference)
+            .map(|(v, r)| change_pct(v.map(|v| v.0), *r))
+            .collect();
+        FactorEstimate {
+            name: name.to_string(),
+            mean: mean(values.iter().map(|v| v.map(|v| v.0))),
+            spread: mean(values.iter().map(|v| v.map(|v| v.1))),
+            across: std_dev(values.iter().map(|v| v.map(|v| v.0))),
+            error_pct: mean(errors.iter().copied()),
+            max_abs_error_pct: errors.iter().flatten().map(|e| e.abs()).reduce(f64::max),
+            values,
+        }
+    }
+}
+
+/// The equivalence-factor validation over the target-active cycles.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FactorValidation {
+    /// The cycles.
+    pub cycles: Vec<String>,
+    /// PMP's optimal s0 per cycle (the reference).
+    pub pmp_s0: Vec<Option<f64>>,
+    /// The estimates: the DP co-state as s, the sweep, the ECMS variants.
+    pub estimates: Vec<FactorEstimate>,
+}
+
+/// Compares the estimates of s with PMP's s0 on every target-active cycle:
+/// the DP's co-state converted to s (mean over the trip), the sweep's
+/// s_sustain, ecms-blended's s(t), ecms-cdcs's s(t) in its charge-sustaining
+/// phase (in charge depletion it is pushed to 0 by design) and aecms's s(t).
+pub fn factor_validation(c: &Cases, s_sustain: Option<f64>) -> FactorValidation {
+    let cycles = c.active_cycles();
+    let pmp_s0: Vec<Option<f64>> = cycles
+        .iter()
+        .map(|cy| c.row(cy, "pmp").and_then(|r| r.s0))
+        .collect();
+    let from = |strategy: &str, below: Option<f64>| -> Vec<Option<(f64, f64)>> {
+        cycles
+            .iter()
+            .map(|cy| c.trajectory(cy, strategy).and_then(|t| s_stats(t, below)))
+            .collect()
+    };
+    let mut estimates = vec![FactorEstimate::new(
+        "DP co-state as s",
+        from("dp", None),
+        &pmp_s0,
+    )];
+    if let Some(s) = s_sustain {
+        estimates.push(FactorEstimate::new(
+            "sweep s_sustain",
+            vec![Some((s, 0.0)); cycles.len()],
+            &pmp_s0,
+        ));
+    }
+    let cs_phase = Some(c.soc_target + TARGET_ACTIVE_TOL);
+    for (strategy, below, name) in [
+        ("ecms-blended", None, "ecms-blended s(t)"),
+        ("ecms-cdcs", cs_phase, "ecms-cdcs s(t), sustaining phase"),
+        ("aecms", None, "aecms s(t)"),
+    ] {
+        if c.strategies().contains(&strategy) {
+            estimates.push(FactorEstimate::new(name, from(strategy, below), &pmp_s0));
+        }
+    }
+    FactorValidation {
+        cycles: cycles.iter().map(|s| s.to_string()).collect(),
+        pmp_s0,
+        estimates,
+    }
+}
+
+/// The trip-distance experiment as a table: per cycle the gap at each error.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimateTable {
+    /// Estimate errors [%].
+    pub errors_pct: Vec<f64>,
+    /// Per cycle: name and the gap [%] at each error.
+    pub rows: Vec<(String, Vec<Option<f64>>)>,
+    /// Mean gap over cycles at each error.
+    pub mean: Vec<Option<f64>>,
+}
+
+/// Arranges the trip-distance experiment by cycle and error.
+pub fn estimate_table(points: &[EstimatePoint]) -> EstimateTable {
+    let mut errors: Vec<f64> = Vec::new();
+    for p in points {
+        if !errors.iter().any(|e| (e - p.error_pct).abs() < 1e-9) {
+            errors.push(p.error_pct);
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let cycles = unique(points.iter().map(|p| p.cycle.as_str()));
+    let rows: Vec<(String, Vec<Option<f64>>)> = cycles
+        .iter()
+        .map(|cy| {
+            let gaps = errors
+                .iter()
+                .map(|e| {
+                    points
+                        .iter()
+                        .find(|p| p.cycle == *cy && (p.error_pct - e).abs() < 1e-9)
+                        .and_then(|p| p.gap_pct)
+                })
+                .collect();
+            (cy.to_string(), gaps)
+        })
+        .collect();
+    let mean = (0..errors.len())
+        .map(|i| mean(rows.iter().map(|r| r.1[i])))
+        .collect();
+    EstimateTable {
+        errors_pct: errors,
+        rows,
+        mean,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statistics_skip_missing_values() {
+        assert_eq!(mean([Some(1.0), None, Some(3.0)]), Some(2.0));
+        assert_eq!(mean([None, None]), None);
+        assert_eq!(std_dev([Some(1.0), Some(3.0)]), Some(1.0));
+        assert_eq!(change_pct(Some(90.0), Some(100.0)), Some(-10.0));
+        assert_eq!(change_pct(Some(1.0), Some(0.0)), None);
+    }
+
+    #[test]
+    fn estimate_table_orders_errors_and_averages() {
+        let p = |cycle: &str, e: f64, gap: f64| EstimatePoint {
+            cycle: cycle.into(),
+            error_pct: e,
+            estimate_km: 0.0,
+            fuel_corrected_g: Some(1.0),
+            gap_pct: Some(gap),
+            soc_final: Some(0.2),
+        };
+        let t = estimate_table(&[p("a", 10.0, 3.0), p("a", -10.0, 1.0), p("b", 10.0, 5.0)]);
+        assert_eq!(t.errors_pct, vec![-10.0, 10.0]);
+        assert_eq!(t.rows[0].1, vec![Some(1.0), Some(3.0)]);
+        assert_eq!(t.rows[1].1, vec![None, Some(5.0)]);
+        assert_eq!(t.mean, vec![Some(1.0), Some(4.0)]);
+    }
+}
