@@ -184,7 +184,7 @@ pub fn map_panels(c: &Cases, cycle: &str) -> Vec<MapPanel> {
                 .map(|p| (p.engine_radps / RPM, p.engine_torque_nm))
                 .collect();
             Some(MapPanel {
-                title: format!("{cycle}: {s}"),
+                title: format!("{cycle}: {s}: engine-on points, brake-efficiency contours"),
                 points,
             })
         })
