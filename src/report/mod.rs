@@ -286,13 +286,16 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
              rule-cdcs, per cycle beyond the electric range, and the thesis's averages beside \
              ours. The thesis's model, car and logged trips differ from this benchmark's \
              (public cycles composed into trips, a published-parameter model), so it is the \
-             direction and order of the changes that compare, not the digits.\n\n",
+             direction and order of the changes that compare, not the digits. The Ah \
+             throughput `∫|i| dt` says how much more the battery is cycled: losses grow \
+             with it and with the current's peaks.\n\n",
         );
         let vs = tables::vs_baseline(&c);
         let summary_head: Vec<String> = [
             "strategy",
             "mean fuel %",
             "mean losses %",
+            "mean Ah throughput %",
             "thesis fuel %",
             "thesis losses %",
         ]
@@ -306,6 +309,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                     v.strategy.clone(),
                     format!("**{}**", signed(v.fuel_mean_pct, 1)),
                     format!("**{}**", signed(v.loss_mean_pct, 1)),
+                    signed(v.ah_mean_pct, 1),
                     thesis.map_or("—".into(), |t| format!("{:+.1}", t.1)),
                     thesis.map_or("—".into(), |t| format!("{:+.1}", t.2)),
                 ]

@@ -182,6 +182,8 @@ pub struct VsBaseline {
     pub fuel_mean_pct: Option<f64>,
     /// Mean change in battery losses [%].
     pub loss_mean_pct: Option<f64>,
+    /// Mean change in Ah throughput [%] (how much more the battery is cycled).
+    pub ah_mean_pct: Option<f64>,
 }
 
 /// Changes of every scored strategy (and the DP) against rule-cdcs over the
@@ -200,7 +202,9 @@ pub fn vs_baseline(c: &Cases) -> Vec<VsBaseline> {
             };
             let fuel_pct = per(|r| r.fuel_corrected_g);
             let loss_pct = per(|r| r.battery_loss_kj);
+            let ah_pct = per(|r| r.ah_throughput);
             VsBaseline {
+                ah_mean_pct: mean(ah_pct),
                 strategy: s.to_string(),
                 fuel_mean_pct: mean(fuel_pct.iter().copied()),
                 loss_mean_pct: mean(loss_pct.iter().copied()),
