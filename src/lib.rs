@@ -33,6 +33,7 @@
 //! ```
 
 pub mod analysis;
+pub mod bench;
 pub mod cycle;
 pub mod error;
 pub mod io;

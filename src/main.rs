@@ -83,6 +83,43 @@ enum Command {
     /// fuel energy) points; the slopes of the charging and discharging lines give
     /// s_dis and s_chg, and s_sustain = (s_dis + s_chg)/2 (thesis fig. 4.2).
     Sweep(SweepArgs),
+    /// The DP scaling study: wall time as steps, SoC points and candidates each
+    /// double, and 1 thread against all. Writes scaling.csv, scaling.md and
+    /// scaling.png into --out.
+    Scaling {
+        /// Output directory.
+        #[arg(long, value_name = "DIR", default_value = "results/scaling")]
+        out: PathBuf,
+        /// Solves per point (the median is kept).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+    },
+    /// Collect criterion's results of a benchmark run into the nightly history
+    /// (used by scripts/nightly.sh): DIR/<date>-<commit>.json, rows appended to
+    /// DIR/history.csv, DIR/trend.png. Exits with status 3 naming every
+    /// benchmark whose median is more than --tolerance slower than in the
+    /// previous run on the same machine and mode.
+    BenchHistory {
+        /// Criterion's output directory.
+        #[arg(long, value_name = "DIR", default_value = "target/criterion")]
+        criterion: PathBuf,
+        /// History directory.
+        #[arg(long, value_name = "DIR", default_value = "results/bench")]
+        out: PathBuf,
+        /// Only results written at or after this time (Unix seconds): the start
+        /// of the benchmark run.
+        #[arg(long, value_name = "EPOCH_S")]
+        since: u64,
+        /// Commit measured.
+        #[arg(long, default_value = "unknown")]
+        commit: String,
+        /// `full` or `quick`; runs are only compared within a mode.
+        #[arg(long, default_value = "full")]
+        mode: String,
+        /// Allowed slow-down before a benchmark counts as a regression.
+        #[arg(long, default_value_t = 0.10)]
+        tolerance: f64,
+    },
     /// Write the discretised problem of a cycle as JSON (emsbench.problem.v1, see
     /// docs/problem-format.md) for an external solver, or for `dp --problem`.
     Export {
@@ -955,6 +992,130 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn scaling(out: &Path, repeats: usize) -> Result<()> {
+    use emsbench::bench::scaling;
+    anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let settings = scaling::ScalingSettings {
+        repeats,
+        ..Default::default()
+    };
+    let bar = progress_bar(14, "scaling");
+    let points = scaling::study(&settings, &|p| {
+        bar.inc(1);
+        bar.set_message(format!("{} {}", p.factor, p.setting));
+    })
+    .map_err(anyhow::Error::msg)?;
+    bar.finish_and_clear();
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for p in &points {
+        w.serialize(p)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(&out.join("scaling.csv"), &bytes)
+        .with_context(|| format!("cannot write {}", out.join("scaling.csv").display()))?;
+    let table = scaling::table(&points);
+    write_atomic(&out.join("scaling.md"), table.as_bytes())
+        .with_context(|| format!("cannot write {}", out.join("scaling.md").display()))?;
+    scaling::chart(&points, &out.join("scaling.png"))?;
+    print!("{table}");
+    println!("→ {}", out.display());
+    Ok(())
+}
+
+fn bench_history(
+    criterion: &Path,
+    out: &Path,
+    since: u64,
+    commit: &str,
+    mode: &str,
+    tolerance: f64,
+) -> Result<()> {
+    use emsbench::bench::history::{self, HistoryRow, Machine};
+    anyhow::ensure!(
+        mode == "full" || mode == "quick",
+        "--mode must be `full` or `quick`, got `{mode}`"
+    );
+    anyhow::ensure!(
+        tolerance.is_finite() && tolerance >= 0.0,
+        "--tolerance must be a non-negative fraction (0.10 = 10 %), got {tolerance}"
+    );
+    let since = std::time::UNIX_EPOCH + std::time::Duration::from_secs(since);
+    let results = history::collect(criterion, since)?;
+    let machine = Machine::this();
+    let date = utc_stamp(std::time::SystemTime::now());
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let run_file = out.join(format!("{date}-{commit}.json"));
+    let doc = serde_json::json!({
+        "format": "emsbench.bench.v1",
+        "date": date,
+        "commit": commit,
+        "mode": mode,
+        "machine": machine,
+        "emsbench_version": env!("CARGO_PKG_VERSION"),
+        "benchmarks": results,
+    });
+    write_atomic(&run_file, serde_json::to_string_pretty(&doc)?.as_bytes())
+        .with_context(|| format!("cannot write {}", run_file.display()))?;
+    let history_path = out.join("history.csv");
+    let mut rows = history::read_history(&history_path)?;
+    let current: Vec<HistoryRow> = results
+        .iter()
+        .map(|r| HistoryRow {
+            date: date.clone(),
+            commit: commit.to_string(),
+            machine: machine.key(),
+            mode: mode.to_string(),
+            benchmark: r.benchmark.clone(),
+            median_s: r.median_s,
+            throughput_per_s: r.throughput_per_s,
+        })
+        .collect();
+    let slower = history::regressions(&rows, &current, tolerance);
+    rows.extend(current.iter().cloned());
+    history::write_history(&history_path, &rows)?;
+    history::trend_chart(&rows, &machine.key(), mode, &out.join("trend.png"))?;
+    println!(
+        "{:<48} {:>12} {:>14}",
+        "benchmark", "median", "throughput/s"
+    );
+    for r in &results {
+        println!(
+            "{:<48} {:>10.4} s {:>14}",
+            r.benchmark,
+            r.median_s,
+            r.throughput_per_s
+                .map_or("—".to_string(), |t| format!("{t:.4e}"))
+        );
+    }
+    println!(
+        "→ {}, {} (+{} rows), {}",
+        run_file.display(),
+        history_path.display(),
+        current.len(),
+        out.join("trend.png").display()
+    );
+    if !slower.is_empty() {
+        for r in &slower {
+            eprintln!(
+                "regression: {} is {:.1} % slower ({:.4} s, was {:.4} s in {})",
+                r.benchmark,
+                r.slower_pct(),
+                r.current_s,
+                r.previous_s,
+                r.previous_run
+            );
+        }
+        return Err(Regressed(slower.len(), 100.0 * tolerance).into());
+    }
+    Ok(())
+}
+
+/// Marker error: benchmarks got slower (exit status 3).
+#[derive(Debug, thiserror::Error)]
+#[error("{0} benchmark(s) more than {1:.0} % slower than the previous run on this machine (listed above)")]
+struct Regressed(usize, f64);
+
 /// Marker error: the run was interrupted (exit status 130, finished cases kept).
 #[derive(Debug, thiserror::Error)]
 #[error("interrupted: the finished cases and the report are written; skipped cases are marked `skipped`")]
@@ -1000,6 +1161,15 @@ fn run(cli: Cli) -> Result<()> {
         Command::Pmp(a) => pmp(&a),
         Command::Run(a) => run_benchmark(&a),
         Command::Sweep(a) => sweep(&a),
+        Command::Scaling { out, repeats } => scaling(&out, repeats),
+        Command::BenchHistory {
+            criterion,
+            out,
+            since,
+            commit,
+            mode,
+            tolerance,
+        } => bench_history(&criterion, &out, since, &commit, &mode, tolerance),
         Command::Export {
             cycle,
             vehicle,
@@ -1034,6 +1204,10 @@ fn main() -> ExitCode {
         Err(e) if e.is::<Interrupted>() => {
             eprintln!("{e:#}");
             ExitCode::from(130)
+        }
+        Err(e) if e.is::<Regressed>() => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(3)
         }
         Err(e) if e.is::<Infeasible>() || e.is::<CasesFailed>() => {
             eprintln!("error: {e:#}");

@@ -63,6 +63,8 @@ pub enum Mark {
     Points,
     /// Small translucent dots (dense scatter: thousands of samples).
     Dots,
+    /// A line with a dot on every point (few measured points).
+    LinePoints,
 }
 
 /// One series of a chart.
@@ -267,6 +269,17 @@ pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), String> {
                     .label(&s.name)
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(width))
+                    });
+            }
+            Mark::LinePoints => {
+                let line: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (x, clamp(y))).collect();
+                c.draw_series(line.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                    .map_err(|x| e(&x))?;
+                c.draw_series(LineSeries::new(line, color.stroke_width(2)))
+                    .map_err(|x| e(&x))?
+                    .label(&s.name)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
                     });
             }
             Mark::Points => {
