@@ -1081,9 +1081,9 @@ fn bench_history(
     );
     for r in &results {
         println!(
-            "{:<48} {:>10.4} s {:>14}",
+            "{:<48} {:>12} {:>14}",
             r.benchmark,
-            r.median_s,
+            history::human_s(r.median_s),
             r.throughput_per_s
                 .map_or("—".to_string(), |t| format!("{t:.4e}"))
         );
@@ -1098,11 +1098,11 @@ fn bench_history(
     if !slower.is_empty() {
         for r in &slower {
             eprintln!(
-                "regression: {} is {:.1} % slower ({:.4} s, was {:.4} s in {})",
+                "regression: {} is {:.1} % slower ({}, was {} in {})",
                 r.benchmark,
                 r.slower_pct(),
-                r.current_s,
-                r.previous_s,
+                history::human_s(r.current_s),
+                history::human_s(r.previous_s),
                 r.previous_run
             );
         }

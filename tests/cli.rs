@@ -617,3 +617,82 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
         "unknown strategy `fast`",
     );
 }
+
+/// Writes one criterion result (as `cargo bench` leaves it) under `dir`.
+fn criterion_result(dir: &Path, id: &str, median_ns: f64, elements: u64) {
+    let d = dir.join(id).join("new");
+    std::fs::create_dir_all(&d).unwrap();
+    let b = serde_json::json!({
+        "group_id": id.split('/').next().unwrap(),
+        "function_id": null,
+        "value_str": null,
+        "throughput": {"Elements": elements},
+        "full_id": id,
+        "directory_name": id,
+        "title": id,
+    });
+    std::fs::write(d.join("benchmark.json"), b.to_string()).unwrap();
+    let e = serde_json::json!({"median": {"point_estimate": median_ns}});
+    std::fs::write(d.join("estimates.json"), e.to_string()).unwrap();
+}
+
+#[test]
+fn bench_history_appends_draws_and_flags_a_slowdown() {
+    let dir = tempfile::tempdir().unwrap();
+    let crit = dir.path().join("criterion");
+    let out = dir.path().join("bench");
+    let history = |commit: &str| {
+        emsbench(&[
+            "bench-history",
+            "--criterion",
+            crit.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--since",
+            "0",
+            "--commit",
+            commit,
+        ])
+    };
+    criterion_result(&crit, "dp_full/threads1", 5e8, 1_000_000);
+    criterion_result(&crit, "simulate/udds", 8e6, 1370);
+    let first = history("aaa");
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    // 5 % slower: within the tolerance; 25 % slower: named, exit status 3.
+    criterion_result(&crit, "dp_full/threads1", 5.25e8, 1_000_000);
+    criterion_result(&crit, "simulate/udds", 10e6, 1370);
+    let second = history("bbb");
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(3), "{err}");
+    assert!(err.contains("simulate/udds is 25.0 % slower"), "{err}");
+    assert!(!err.contains("dp_full"), "{err}");
+    let csv = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    assert!(csv.lines().nth(1).unwrap().contains(",aaa,"), "{csv}");
+    assert_eq!(&std::fs::read(out.join("trend.png")).unwrap()[1..4], b"PNG");
+    let runs = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .ends_with(".json")
+        })
+        .count();
+    assert_eq!(runs, 2);
+    fails_with(
+        &[
+            "bench-history",
+            "--criterion",
+            dir.path().join("none").to_str().unwrap(),
+            "--since",
+            "0",
+        ],
+        "none",
+    );
+}

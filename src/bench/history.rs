@@ -220,6 +220,19 @@ pub struct Regression {
     pub current_s: f64,
 }
 
+/// A duration with a readable unit (`1.23 s`, `4.56 ms`, `7.89 µs`).
+pub fn human_s(s: f64) -> String {
+    if s >= 1.0 {
+        format!("{s:.3} s")
+    } else if s >= 1e-3 {
+        format!("{:.3} ms", s * 1e3)
+    } else if s >= 1e-6 {
+        format!("{:.3} µs", s * 1e6)
+    } else {
+        format!("{:.1} ns", s * 1e9)
+    }
+}
+
 impl Regression {
     /// How much slower [%].
     pub fn slower_pct(&self) -> f64 {
@@ -252,7 +265,8 @@ pub fn regressions(
 }
 
 /// The trend chart: per benchmark, throughput (or 1/median) relative to the first
-/// run of this machine and mode, over the runs in order.
+/// run of this machine and mode, over the runs in order; one panel per criterion
+/// group.
 pub fn trend_chart(
     rows: &[HistoryRow],
     machine: &str,
@@ -273,41 +287,68 @@ pub fn trend_chart(
     let mut benches: Vec<&str> = rows.iter().map(|r| r.benchmark.as_str()).collect();
     benches.sort_unstable();
     benches.dedup();
-    let mut chart = Chart::new(
-        format!("Benchmark throughput relative to the first run ({mode}, {machine})"),
-        "Run (date, commit)",
-        "Throughput / first run's [-]",
-    );
-    chart.x_names = Some(
-        runs.iter()
-            .map(|(d, c)| format!("{} {}", d.get(..8).unwrap_or(d), c.get(..7).unwrap_or(c)))
-            .collect(),
-    );
+    // One panel per criterion group, so that no colour repeats within a panel.
+    let group = |b: &str| b.split('/').next().unwrap_or(b).to_string();
+    let mut groups: Vec<String> = benches.iter().map(|b| group(b)).collect();
+    groups.dedup();
+    let names: Vec<String> = runs
+        .iter()
+        .map(|(d, c)| {
+            // 20261213T151501Z → 1213 15:15
+            let stamp = match (d.get(4..8), d.get(9..11), d.get(11..13)) {
+                (Some(md), Some(h), Some(m)) => format!("{md} {h}:{m}"),
+                _ => d.clone(),
+            };
+            format!("{stamp} {}", c.get(..7).unwrap_or(c))
+        })
+        .collect();
     let speed = |r: &HistoryRow| r.throughput_per_s.unwrap_or(1.0 / r.median_s);
     let mark = if runs.len() < 2 {
         Mark::Points
     } else {
-        Mark::Line
+        Mark::LinePoints
     };
-    for b in benches {
-        let mine: Vec<&&HistoryRow> = rows.iter().filter(|r| r.benchmark == b).collect();
-        let Some(first) = mine.first() else { continue };
-        let base = speed(first);
-        let pts = runs
-            .iter()
-            .enumerate()
-            .filter_map(|(i, run)| {
-                let r = mine
-                    .iter()
-                    .find(|r| (&r.date, &r.commit) == (&run.0, &run.1))?;
-                Some((i as f64, speed(r) / base))
-            })
-            .collect();
-        chart.add(b, pts, mark);
+    let mut charts = Vec::new();
+    for g in &groups {
+        let mut chart = Chart::new(
+            format!("{g}: throughput relative to the first {mode} run here"),
+            "Run (date, commit)",
+            "Throughput / first run's [-]",
+        );
+        chart.x_names = Some(names.clone());
+        let (mut lo, mut hi) = (0.8_f64, 1.2_f64);
+        for &b in benches.iter().filter(|b| group(b) == *g) {
+            let mine: Vec<&&HistoryRow> = rows.iter().filter(|r| r.benchmark == b).collect();
+            let Some(first) = mine.first() else { continue };
+            let base = speed(first);
+            let pts: Vec<(f64, f64)> = runs
+                .iter()
+                .enumerate()
+                .filter_map(|(i, run)| {
+                    let r = mine
+                        .iter()
+                        .find(|r| (&r.date, &r.commit) == (&run.0, &run.1))?;
+                    Some((i as f64, speed(r) / base))
+                })
+                .collect();
+            for p in &pts {
+                lo = lo.min(p.1);
+                hi = hi.max(p.1);
+            }
+            let name = b
+                .strip_prefix(g.as_str())
+                .unwrap_or(b)
+                .trim_start_matches('/');
+            chart.add(name, pts, mark);
+        }
+        let pad = 0.05 * (hi - lo);
+        chart.y_range = Some((lo - pad, hi + 3.0 * pad));
+        chart.legend = Some(plotters::prelude::SeriesLabelPosition::LowerLeft);
+        charts.push(chart);
     }
-    chart.y_from_zero = true;
-    chart.legend = Some(plotters::prelude::SeriesLabelPosition::LowerLeft);
-    plot::render(path, (1300, 850), |root| plot::draw_chart(root, &chart))?;
+    let cols = if charts.len() > 1 { 2 } else { 1 };
+    let rows_n = charts.len().div_ceil(cols).max(1);
+    plot::panels(&charts, (rows_n, cols), (900, 520), path)?;
     Ok(())
 }
 
