@@ -34,10 +34,14 @@ enum Command {
     ///
     /// By default every trip and standard cycle × {dp, pmp, ecms-blended,
     /// ecms-cdcs, aecms, rule-cdcs} on the built-in vehicle, cycles in parallel.
-    /// Writes results/<run-id>/ (summary.json, summary.csv, trajectories/,
-    /// run.json) and points results/latest at it. A case that fails is a row with
-    /// its status and message; Ctrl-C stops starting new cases and keeps the
-    /// finished ones (a second Ctrl-C quits at once).
+    /// Writes results/<run-id>/: report.md (gap tables, the comparison with
+    /// rule-cdcs, trip2 vs trip3, the trip-distance estimate study, the
+    /// equivalence-factor validation and sweep, per-cycle charts) with charts/*.png,
+    /// summary.json, summary.csv, trajectories/, estimate.csv, sweep.json and
+    /// run.json, and points results/latest at it. A case that fails is a row with
+    /// its status and message, the others go on, and the exit status is 2. Ctrl-C
+    /// stops starting new cases, writes the finished ones and the report, and exits
+    /// with 130 (a second Ctrl-C quits at once).
     Run(RunArgs),
     /// List the built-in cycles and trips with duration, distance and speeds.
     Cycles {
