@@ -765,7 +765,19 @@ fn simd_available() -> bool {
 }
 
 /// Solves the problem. `progress(done)` is called after each backward stage.
-pub fn solve(p: &Problem, settings: &DpSettings, progress: &dyn Fn(usize)) -> DpSolution {
+pub fn solve(p: &Problem, settings: &DpSettings, progress: &(dyn Fn(usize) + Sync)) -> DpSolution {
+    // On a worker thread of the pool: each stage's parallel loop then forks and
+    // joins among the workers. Called from outside the pool (the command line's
+    // main thread), every stage would otherwise hand its work to the pool and
+    // block until woken, two thread wake-ups per stage.
+    rayon::scope(|_| solve_in_pool(p, settings, progress))
+}
+
+fn solve_in_pool(
+    p: &Problem,
+    settings: &DpSettings,
+    progress: &(dyn Fn(usize) + Sync),
+) -> DpSolution {
     let n = p.steps.len();
     let g = Grid::new(p, settings.soc_step);
     let m = g.m;
