@@ -696,3 +696,53 @@ fn bench_history_appends_draws_and_flags_a_slowdown() {
         "none",
     );
 }
+
+/// The summary without the wall times, which are the only figures allowed to differ.
+fn rows_without_runtime(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut rows: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    for r in &mut rows {
+        r.as_object_mut().unwrap().remove("runtime_s");
+    }
+    rows
+}
+
+#[test]
+fn run_results_are_identical_with_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out_dir = dir.path().join(format!("t{threads}"));
+        let out = Command::new(env!("CARGO_BIN_EXE_emsbench"))
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "run",
+                "--out",
+                out_dir.to_str().unwrap(),
+                "--cycles",
+                "udds,nedc*2",
+                "--strategies",
+                "dp,pmp,ecms-blended,aecms",
+                "--soc-step",
+                "0.005",
+                "--no-experiments",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        outs.push(out_dir);
+    }
+    assert_eq!(
+        rows_without_runtime(&outs[0]),
+        rows_without_runtime(&outs[1])
+    );
+    for name in ["udds__dp.csv", "nedcx2__pmp.csv", "nedcx2__aecms.csv"] {
+        let a = std::fs::read(outs[0].join("trajectories").join(name)).unwrap();
+        let b = std::fs::read(outs[1].join("trajectories").join(name)).unwrap();
+        assert!(a == b, "{name} differs between 1 and 2 threads");
+    }
+}
