@@ -34,6 +34,7 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod convex;
 pub mod cycle;
 pub mod error;
 pub mod io;
