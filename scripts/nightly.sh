@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 quick=0
 out=results/bench
 tolerance=0.10
-usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; }
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --quick) quick=1 ;;
@@ -39,7 +39,7 @@ fi
 
 cargo build --release
 since=$(date +%s)
-cargo bench --bench model --bench simulate --bench pmp --bench dp --bench run -- "${criterion_args[@]}"
+cargo bench --bench model --bench simulate --bench pmp --bench dp --bench run -- ${criterion_args[@]+"${criterion_args[@]}"}
 target_dir="${CARGO_TARGET_DIR:-target}"
 "$target_dir/release/emsbench" bench-history \
     --criterion "$target_dir/criterion" --since "$since" --out "$out" \

@@ -6,7 +6,7 @@ use std::path::Path;
 use crate::sim::Trajectory;
 
 /// A temporary path beside `path` (same directory, created if missing), hidden,
-/// tagged with the process id, ending in `ext` (for writers that infer the format
+/// tagged with the process id and a counter, ending in `ext` (for writers that infer the format
 /// from the extension). Rename it over `path` to finish an atomic write.
 pub fn temp_sibling(path: &Path, ext: &str) -> std::io::Result<std::path::PathBuf> {
     let dir = path
@@ -18,7 +18,10 @@ pub fn temp_sibling(path: &Path, ext: &str) -> std::io::Result<std::path::PathBu
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    Ok(dir.join(format!(".{name}.tmp{}{ext}", std::process::id())))
+    // Unique per process and per call: threads writing at once never share one.
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    Ok(dir.join(format!(".{name}.tmp{}-{n}{ext}", std::process::id())))
 }
 
 /// Renames the finished temporary file `tmp` over `path`; removes `tmp` if that

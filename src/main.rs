@@ -744,6 +744,18 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         .cycles
         .clone()
         .unwrap_or_else(emsbench::run::default_cycles);
+    // Each cycle's files are named by its spec's stem: two specs must not share one.
+    for (i, c) in cycles.iter().enumerate() {
+        let stem = emsbench::report::file_stem(c);
+        if let Some(other) = cycles[..i]
+            .iter()
+            .find(|o| emsbench::report::file_stem(o) == stem)
+        {
+            anyhow::bail!(
+                "--cycles lists `{other}` and `{c}`, whose output files would share the name `{stem}`; list each cycle once (rename one file if two differ only in punctuation)"
+            );
+        }
+    }
     let strategies = a.strategies.clone().unwrap_or_else(|| {
         emsbench::run::DEFAULT_STRATEGIES
             .iter()
@@ -844,6 +856,7 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         },
         &on_estimate,
     );
+    let cases_wall_s = started.elapsed().as_secs_f64();
     let cases = &output.cases;
     let rows: Vec<&emsbench::run::Row> = cases.iter().map(|c| &c.row).collect();
     write_atomic(
@@ -889,21 +902,34 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         None
     } else {
         bar.set_message("equivalence-factor sweep on nedc");
-        let nedc = load_cycle("nedc")?;
-        let tables = model.tables(&nedc)?;
-        let r = analysis::sweep(
-            &model,
-            &nedc,
-            &tables,
-            &settings.ecms,
-            &SweepSettings::default(),
-        )?;
-        write_atomic(
-            &out.join("sweep.json"),
-            serde_json::to_string_pretty(&r)?.as_bytes(),
-        )
-        .with_context(|| format!("cannot write {}", out.join("sweep.json").display()))?;
-        Some(r)
+        // The sweep is an extra: when it cannot run (a vehicle that cannot follow
+        // NEDC, too few charging or discharging runs) the report goes on without it.
+        let swept = load_cycle("nedc").and_then(|nedc| {
+            let tables = model.tables(&nedc)?;
+            Ok(analysis::sweep(
+                &model,
+                &nedc,
+                &tables,
+                &settings.ecms,
+                &SweepSettings::default(),
+            )?)
+        });
+        match swept {
+            Ok(r) => {
+                write_atomic(
+                    &out.join("sweep.json"),
+                    serde_json::to_string_pretty(&r)?.as_bytes(),
+                )
+                .with_context(|| format!("cannot write {}", out.join("sweep.json").display()))?;
+                Some(r)
+            }
+            Err(e) => {
+                bar.suspend(|| {
+                    eprintln!("warning: the equivalence-factor sweep on nedc did not run: {e:#}")
+                });
+                None
+            }
+        }
     };
     if !output.estimate.is_empty() {
         let mut w = csv::Writer::from_writer(Vec::new());
@@ -924,7 +950,8 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         &emsbench::report::ReportInput {
             run_id: &run_id,
             command: &command,
-            wall_s: started.elapsed().as_secs_f64(),
+            wall_s: cases_wall_s,
+            experiments: !a.no_experiments,
             interrupted: stop.load(Ordering::SeqCst),
             soc_step: spec.soc_step,
             model: &model,
@@ -975,7 +1002,8 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             println!("  {:<14} {v:>9}  ({} cycles)", g.strategy, g.cycles);
         }
     }
-    if let Ok(w) = write_errors.lock() {
+    if let Ok(mut w) = write_errors.lock() {
+        w.extend(report.failed_charts.iter().cloned());
         anyhow::ensure!(w.is_empty(), "could not write: {}", w.join("; "));
     }
     if stop.load(Ordering::SeqCst) {
@@ -1004,7 +1032,7 @@ fn scaling(out: &Path, repeats: usize) -> Result<()> {
         repeats,
         ..Default::default()
     };
-    let bar = progress_bar(14, "scaling");
+    let bar = progress_bar(scaling::POINTS, "scaling");
     let points = scaling::study(&settings, &|p| {
         bar.inc(1);
         bar.set_message(format!("{} {}", p.factor, p.setting));

@@ -616,6 +616,11 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
         &["run", "--strategies", "dp,fast"],
         "unknown strategy `fast`",
     );
+    // Two specs whose files would collide are refused before anything runs.
+    fails_with(
+        &["run", "--cycles", "nedc*2,nedcx2", "--strategies", "dp"],
+        "would share the name `nedcx2`",
+    );
 }
 
 /// Writes one criterion result (as `cargo bench` leaves it) under `dir`.

@@ -264,9 +264,12 @@ pub fn regressions(
         .collect()
 }
 
+/// Runs the trend chart shows (the latest).
+pub const TREND_RUNS: usize = 10;
+
 /// The trend chart: per benchmark, throughput (or 1/median) relative to the first
-/// run of this machine and mode, over the runs in order; one panel per criterion
-/// group.
+/// shown run of this machine and mode, over the last [`TREND_RUNS`] runs; one
+/// panel per criterion group.
 pub fn trend_chart(
     rows: &[HistoryRow],
     machine: &str,
@@ -283,6 +286,10 @@ pub fn trend_chart(
         if !runs.contains(&key) {
             runs.push(key);
         }
+    }
+    // The latest runs only, so that the x labels stay readable.
+    if runs.len() > TREND_RUNS {
+        runs.drain(..runs.len() - TREND_RUNS);
     }
     let mut benches: Vec<&str> = rows.iter().map(|r| r.benchmark.as_str()).collect();
     benches.sort_unstable();
@@ -311,14 +318,19 @@ pub fn trend_chart(
     let mut charts = Vec::new();
     for g in &groups {
         let mut chart = Chart::new(
-            format!("{g}: throughput relative to the first {mode} run here"),
+            format!("{g}: throughput relative to the first {mode} run shown"),
             "Run (date, commit)",
             "Throughput / first run's [-]",
         );
         chart.x_names = Some(names.clone());
         let (mut lo, mut hi) = (0.8_f64, 1.2_f64);
         for &b in benches.iter().filter(|b| group(b) == *g) {
-            let mine: Vec<&&HistoryRow> = rows.iter().filter(|r| r.benchmark == b).collect();
+            let mine: Vec<&&HistoryRow> = rows
+                .iter()
+                .filter(|r| {
+                    r.benchmark == b && runs.iter().any(|(d, c)| (d, c) == (&r.date, &r.commit))
+                })
+                .collect();
             let Some(first) = mine.first() else { continue };
             let base = speed(first);
             let pts: Vec<(f64, f64)> = runs

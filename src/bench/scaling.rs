@@ -15,6 +15,10 @@ use crate::plot::{self, Chart, Mark, PlotError};
 use crate::solver::{solve_dp, DpSettings, Problem};
 use crate::vehicle::{Vehicle, VehicleConfig};
 
+/// Measurements of a study on a machine with more than one core (3 step counts,
+/// 4 grids, 3 candidate grids, 1 and all threads).
+pub const POINTS: usize = 12;
+
 /// One measured DP.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ScalingPoint {

@@ -72,10 +72,7 @@ pub fn cycle_panels(c: &Cases, model: &Model, cycle: &str) -> Vec<Chart> {
         let Some(t) = c.trajectory(cycle, s) else {
             continue;
         };
-        let fuel_g = c
-            .row(cycle, s)
-            .and_then(|r| r.fuel_corrected_g)
-            .unwrap_or(f64::NAN);
+        let fuel_g = c.row(cycle, s).and_then(|r| r.fuel_corrected_g);
         let km = |x: &crate::sim::Sample| x.distance_m / 1e3;
         add(
             &mut soc,
@@ -86,7 +83,10 @@ pub fn cycle_panels(c: &Cases, model: &Model, cycle: &str) -> Vec<Chart> {
         add(
             &mut fuel,
             s,
-            format!("{s} ({fuel_g:.0} g corrected)"),
+            match fuel_g {
+                Some(g) => format!("{s} ({g:.0} g corrected)"),
+                None => s.to_string(),
+            },
             cumulative_fuel(t, start_fuel),
         );
         add(&mut loss, s, s.to_string(), cumulative_loss(t));
@@ -136,10 +136,10 @@ pub fn factor_chart(c: &Cases, cycle: &str, s_sustain: Option<f64>) -> Chart {
         hi = pts.iter().map(|p| p.1).fold(hi, f64::max);
         let name = match s {
             "dp" => "DP co-state as s".to_string(),
-            "pmp" => format!(
-                "PMP s0 = {:.3}",
-                c.row(cycle, s).and_then(|r| r.s0).unwrap_or(f64::NAN)
-            ),
+            "pmp" => match c.row(cycle, s).and_then(|r| r.s0) {
+                Some(s0) => format!("PMP s0 = {s0:.3}"),
+                None => "PMP".to_string(),
+            },
             _ => s.to_string(),
         };
         add(&mut ch, s, name, pts);

@@ -34,6 +34,8 @@ pub struct ReportInput<'a> {
     pub wall_s: f64,
     /// Whether the run was interrupted.
     pub interrupted: bool,
+    /// Whether the experiments (estimate study, sweep) were asked for.
+    pub experiments: bool,
     /// DP grid spacing.
     pub soc_step: f64,
     /// The model every case ran on.
@@ -53,6 +55,9 @@ pub struct Report {
     pub charts: Vec<String>,
     /// Average gaps over the cycles beyond the electric range.
     pub gap_averages: Vec<GapAverage>,
+    /// Charts that could not be drawn, with the reason (`report.md` is written
+    /// regardless and says so).
+    pub failed_charts: Vec<String>,
 }
 
 /// A report could not be written.
@@ -158,7 +163,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     let ok = r.cases.iter().filter(|c| c.row.status == "ok").count();
     let _ = writeln!(
         md,
-        "`{}`\n\n{} cases ({} ok) on {} cycles × {} strategies in {:.1} s; DP grid {} % SoC \
+        "`{}`\n\n{} cases ({} ok) on {} cycles × {} strategies in {:.1} s; DP grid {:.3} % SoC \
          (grid tolerance {:.2} %); fuel corrected for ending below SoC {:.2} at s = {:.3}.{}\n",
         r.command,
         r.cases.len(),
@@ -392,10 +397,12 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     md.push_str("## Trip-distance estimate\n\n");
     let est = tables::estimate_table(r.estimate);
     if est.rows.is_empty() {
-        md.push_str(
-            "Not run: it needs the DP and a cycle beyond the electric range (and was skipped \
-             if the run was interrupted).\n\n",
-        );
+        md.push_str(if r.experiments {
+            "Not run: it needs the DP and a cycle beyond the electric range (and is skipped \
+             when the run is interrupted).\n\n"
+        } else {
+            "Not run: the run was started with `--no-experiments`.\n\n"
+        });
     } else {
         md.push_str(
             "ecms-blended spreads the charge linearly over the distance it is told the trip \
@@ -529,7 +536,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     }
 
     // --- Engine and machines on the featured cycle.
-    if let Some(cy) = featured(&c) {
+    if let Some(cy) = featured(&c).filter(|cy| !figures::map_panels(&c, cy).is_empty()) {
         let _ = writeln!(
             md,
             "## How the engine and the motors are used ({})\n",
@@ -622,7 +629,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 md_escape(&w.cycle),
                 w.strategy.clone(),
                 match &w.message {
-                    Some(m) => format!("{}: {}", w.status, m.replace('|', "/")),
+                    Some(m) => format!("{}: {}", w.status, md_escape(&m.replace('\n', " "))),
                     None => w.status.clone(),
                 },
                 f(w.distance_km, 1),
@@ -646,7 +653,20 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         .par_iter()
         .map(|(file, draw)| draw(&dir.join(file)).map(|()| file.clone()))
         .collect();
-    let charts = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let (mut charts, mut failed_charts) = (Vec::new(), Vec::new());
+    for r in results {
+        match r {
+            Ok(file) => charts.push(file),
+            Err(e) => failed_charts.push(e.to_string()),
+        }
+    }
+    if !failed_charts.is_empty() {
+        md.push_str("## Charts that could not be drawn\n\n");
+        for e in &failed_charts {
+            let _ = writeln!(md, "- {}", md_escape(e));
+        }
+        md.push('\n');
+    }
     let path = dir.join("report.md");
     crate::io::write_atomic(&path, md.as_bytes()).map_err(|source| ReportError::Io {
         path: path.display().to_string(),
@@ -655,5 +675,6 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     Ok(Report {
         charts,
         gap_averages: averages,
+        failed_charts,
     })
 }
