@@ -83,6 +83,17 @@ enum Command {
     /// the target: the trip is within the electric range), unreachable (exit
     /// status 2), iteration_limit.
     Pmp(PmpArgs),
+    /// The convex cross-check: the continuous power split on the DP's engine
+    /// on/off schedule as a second-order cone programme (clarabel).
+    ///
+    /// Per step the candidates of the scheduled engine state give (battery power,
+    /// fuel) pairs; their lower convex hull, fitted by a convex quadratic (faer
+    /// least squares), is the step's fuel model. The battery loss is a cone
+    /// (tight at the optimum: `relaxation_gap`). The solution is evaluated on the
+    /// true model by following its SoC path with the candidates, so `fuel_g`
+    /// compares with the DP's. Exits with status 2 when the programme is
+    /// infeasible.
+    Convex(ConvexArgs),
     /// The equivalence-factor sweep: constant-s ECMS runs give (battery energy,
     /// fuel energy) points; the slopes of the charging and discharging lines give
     /// s_dis and s_chg, and s_sustain = (s_dis + s_chg)/2 (thesis fig. 4.2).
@@ -193,6 +204,25 @@ struct RunArgs {
     /// the equivalence-factor sweep); the gap tables and charts stay.
     #[arg(long)]
     no_experiments: bool,
+}
+
+#[derive(clap::Args)]
+struct ConvexArgs {
+    /// Cycle (as for `simulate`).
+    #[arg(long, value_name = "NAME|FILE")]
+    cycle: String,
+    /// Vehicle file.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// SoC grid spacing of the DP that gives the schedule.
+    #[arg(long, default_value_t = 0.001)]
+    soc_step: f64,
+    /// Write the figures as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the true-model trajectory of the solution as CSV to FILE.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -1024,6 +1054,66 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn convex(a: &ConvexArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.soc_step > 0.0 && a.soc_step < 0.5,
+        "--soc-step must lie in (0, 0.5), got {}",
+        a.soc_step
+    );
+    let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+    let cycle = load_cycle(&a.cycle)?;
+    let tables = model.tables(&cycle)?;
+    let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step);
+    let settings = DpSettings {
+        soc_step: a.soc_step,
+        ..DpSettings::default()
+    };
+    let dp = solver::solve_dp(&p, &settings, &|_| {});
+    if let DpStatus::Infeasible { step, reason, .. } = &dp.status {
+        eprintln!("error: the DP that gives the schedule is infeasible at step {step}: {reason}");
+        return Err(Infeasible.into());
+    }
+    let (cc, _sol, run) = emsbench::convex::cross_check(&model, &cycle, &tables, &dp)
+        .map_err(|e| anyhow::anyhow!("convex cross-check on `{}`: {e}", cycle.name))?;
+    let gap = 100.0 * (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g.max(f64::MIN_POSITIVE);
+    println!("cycle            {}", cycle.name);
+    println!("status           {:?}", cc.status);
+    println!(
+        "fuel (true)      {:.2} g, corrected {:.2} g  (DP {:.2} g: {:+.3} %)",
+        cc.fuel_g, cc.fuel_corrected_g, dp.fuel_g, gap
+    );
+    println!(
+        "objective        {:.2} g  (the convex model's fuel)",
+        cc.objective_g
+    );
+    println!("SoC final        {:.4}", cc.soc_final);
+    println!(
+        "relaxation gap   {:.2e}  (largest relative slack of the loss cone)",
+        cc.relaxation_gap
+    );
+    println!(
+        "fit error        max {:.4} g, RMS {:.5} g per step",
+        cc.fit_max_abs_g, cc.fit_rms_g
+    );
+    println!(
+        "solve            {:.3} s, {} iterations",
+        cc.solve_s, cc.iterations
+    );
+    if let Some(path) = &a.json {
+        write_atomic(path, serde_json::to_string_pretty(&cc)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &a.csv {
+        write_atomic(path, trajectory_csv(&run.trajectory).as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if cc.status == emsbench::convex::socp::ConvexStatus::Infeasible {
+        eprintln!("error: the convex programme is infeasible on this schedule");
+        return Err(Infeasible.into());
+    }
+    Ok(())
+}
+
 fn scaling(out: &Path, repeats: usize) -> Result<()> {
     use emsbench::bench::scaling;
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
@@ -1191,6 +1281,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Dp(a) => dp(&a),
         Command::Pmp(a) => pmp(&a),
+        Command::Convex(a) => convex(&a),
         Command::Run(a) => run_benchmark(&a),
         Command::Sweep(a) => sweep(&a),
         Command::Scaling { out, repeats } => scaling(&out, repeats),

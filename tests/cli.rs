@@ -751,3 +751,12 @@ fn run_results_are_identical_with_one_and_two_threads() {
         assert!(a == b, "{name} differs between 1 and 2 threads");
     }
 }
+
+#[test]
+fn convex_names_a_bad_cycle() {
+    fails_with(&["convex", "--cycle", "no-such-cycle"], "no-such-cycle");
+    fails_with(
+        &["convex", "--cycle", "udds", "--soc-step", "0"],
+        "--soc-step must lie in (0, 0.5)",
+    );
+}
