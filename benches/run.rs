@@ -18,6 +18,7 @@ fn bench(c: &mut Criterion) {
         soc_step: 0.001,
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),
+        convex: false,
     };
     let cases = spec.cycles.len() * spec.strategies.len();
     let mut g = c.benchmark_group("run");

@@ -844,6 +844,7 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         strategies,
         soc_step: a.soc_step,
         settings: settings.clone(),
+        convex: !a.no_experiments,
         estimate_errors_pct: if a.no_experiments {
             Vec::new()
         } else {
@@ -961,6 +962,15 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             }
         }
     };
+    if !output.convex.is_empty() {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &output.convex {
+            w.serialize(r)?;
+        }
+        let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+        write_atomic(&out.join("convex.csv"), &bytes)
+            .with_context(|| format!("cannot write {}", out.join("convex.csv").display()))?;
+    }
     if !output.estimate.is_empty() {
         let mut w = csv::Writer::from_writer(Vec::new());
         for p in &output.estimate {
@@ -987,6 +997,7 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             model: &model,
             cases,
             estimate: &output.estimate,
+            convex: &output.convex,
             sweep: sweep.as_ref(),
         },
     )
@@ -1073,7 +1084,8 @@ fn convex(a: &ConvexArgs) -> Result<()> {
         eprintln!("error: the DP that gives the schedule is infeasible at step {step}: {reason}");
         return Err(Infeasible.into());
     }
-    let (cc, _sol, run) = emsbench::convex::cross_check(&model, &cycle, &tables, &dp)
+    let schedule = emsbench::convex::Schedule::from_dp(&dp, &tables).map_err(anyhow::Error::msg)?;
+    let (cc, _sol, run) = emsbench::convex::cross_check(&model, &cycle, &tables, &schedule)
         .map_err(|e| anyhow::anyhow!("convex cross-check on `{}`: {e}", cycle.name))?;
     let gap = 100.0 * (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g.max(f64::MIN_POSITIVE);
     println!("cycle            {}", cycle.name);

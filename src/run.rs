@@ -50,6 +50,34 @@ pub struct RunSpec {
     /// ecms-blended is rerun on every cycle whose DP ends on the SoC target (the
     /// trip-distance experiment); empty to skip it.
     pub estimate_errors_pct: Vec<f64>,
+    /// Run the convex cross-check on the DP's schedule on every cycle whose DP
+    /// ends on the SoC target.
+    pub convex: bool,
+}
+
+/// The convex cross-check on one cycle (see [`crate::convex`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConvexRow {
+    /// Cycle.
+    pub cycle: String,
+    /// `solved`, `infeasible`, `numerical_error`, or `error: …`.
+    pub status: String,
+    /// The DP's corrected fuel [g].
+    pub dp_fuel_g: Option<f64>,
+    /// The convex solution's corrected fuel on the true model [g].
+    pub fuel_corrected_g: Option<f64>,
+    /// Its gap to the DP [%].
+    pub gap_pct: Option<f64>,
+    /// The convex model's own optimum [g].
+    pub objective_g: Option<f64>,
+    /// Largest relative slack of the loss cone.
+    pub relaxation_gap: Option<f64>,
+    /// Largest error of a step's fuel fit [g].
+    pub fit_max_abs_g: Option<f64>,
+    /// Interior-point iterations.
+    pub iterations: Option<u32>,
+    /// Solve time [s].
+    pub solve_s: Option<f64>,
 }
 
 /// The estimate errors of the default trip-distance experiment: −30 % … +30 % of
@@ -87,6 +115,8 @@ pub struct RunOutput {
     pub cases: Vec<Case>,
     /// The trip-distance experiment, cycle-major.
     pub estimate: Vec<EstimatePoint>,
+    /// The convex cross-check, one row per cycle it ran on.
+    pub convex: Vec<ConvexRow>,
 }
 
 /// One row of the summary: a cycle × strategy case.
@@ -272,7 +302,8 @@ pub fn run(
     on_case: &(dyn Fn(&Case) + Sync),
     on_estimate: &(dyn Fn(&EstimatePoint) + Sync),
 ) -> RunOutput {
-    let per_cycle: Vec<(Vec<Case>, Vec<EstimatePoint>)> = spec
+    type PerCycle = (Vec<Case>, Vec<EstimatePoint>, Option<ConvexRow>);
+    let per_cycle: Vec<PerCycle> = spec
         .cycles
         .par_iter()
         .map(|c| {
@@ -288,6 +319,7 @@ pub fn run(
                 return (
                     all("skipped", "interrupted before it started".to_string(), 0.0),
                     Vec::new(),
+                    None,
                 );
             }
             let prepared = cycle::resolve(c)
@@ -301,7 +333,7 @@ pub fn run(
                 Err((status, msg)) => {
                     let cases = all(status, msg, started.elapsed().as_secs_f64());
                     cases.iter().for_each(on_case);
-                    return (cases, Vec::new());
+                    return (cases, Vec::new(), None);
                 }
             };
             let mut cases: Vec<Case> = spec
@@ -337,14 +369,71 @@ pub fn run(
             } else {
                 Vec::new()
             };
-            (cases, estimate)
+            let convex = (spec.convex && target_active && !stop.load(Ordering::Relaxed))
+                .then(|| {
+                    cases
+                        .iter()
+                        .find(|c| c.row.strategy == "dp" && c.row.status == "ok")
+                        .and_then(|c| c.trajectory.as_ref().zip(c.row.fuel_g))
+                        .map(|(t, fuel)| convex_row(model, &cycle, &tables, c, t, fuel))
+                })
+                .flatten();
+            (cases, estimate, convex)
         })
         .collect();
-    let (cases, estimate): (Vec<_>, Vec<_>) = per_cycle.into_iter().unzip();
-    RunOutput {
-        cases: cases.into_iter().flatten().collect(),
-        estimate: estimate.into_iter().flatten().collect(),
+    let mut out = RunOutput {
+        cases: Vec::new(),
+        estimate: Vec::new(),
+        convex: Vec::new(),
+    };
+    for (cases, estimate, convex) in per_cycle {
+        out.cases.extend(cases);
+        out.estimate.extend(estimate);
+        out.convex.extend(convex);
     }
+    out
+}
+
+/// The convex cross-check on the DP's replayed schedule.
+fn convex_row(
+    model: &Model,
+    cycle: &DriveCycle,
+    tables: &[CandidateTable],
+    name: &str,
+    dp: &Trajectory,
+    dp_fuel_g: f64,
+) -> ConvexRow {
+    let mut row = ConvexRow {
+        cycle: name.to_string(),
+        status: String::new(),
+        dp_fuel_g: Some(dp_fuel_g),
+        fuel_corrected_g: None,
+        gap_pct: None,
+        objective_g: None,
+        relaxation_gap: None,
+        fit_max_abs_g: None,
+        iterations: None,
+        solve_s: None,
+    };
+    let result = crate::convex::Schedule::from_run(dp, dp_fuel_g, tables)
+        .and_then(|s| crate::convex::cross_check(model, cycle, tables, &s));
+    match result {
+        Ok((cc, _, _)) => {
+            row.status = serde_json::to_value(cc.status)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default();
+            row.fuel_corrected_g = Some(cc.fuel_corrected_g);
+            row.gap_pct = gap_pct(Some(dp_fuel_g), Some(cc.fuel_corrected_g));
+            row.objective_g = Some(cc.objective_g);
+            row.relaxation_gap = Some(cc.relaxation_gap);
+            row.fit_max_abs_g = Some(cc.fit_max_abs_g);
+            row.iterations = Some(cc.iterations);
+            row.solve_s = Some(cc.solve_s);
+        }
+        Err(e) => row.status = format!("error: {e}"),
+    }
+    row
 }
 
 /// The gap of `fuel` to the DP's `dp` [%], where the DP burns fuel at all.

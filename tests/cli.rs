@@ -558,6 +558,8 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
     let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
     for section in [
         "## Gap to the optimum",
+        "## Convex cross-check",
+        "| nedc\\*6 | solved |",
         "## Against the rule-based CDCS",
         "## Trip-distance estimate",
         "## Equivalence-factor validation",

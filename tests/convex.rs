@@ -1,6 +1,6 @@
 //! The convex cross-check on the DP's schedule agrees with the DP.
 
-use emsbench::convex::{cross_check, socp::ConvexStatus};
+use emsbench::convex::{cross_check, socp::ConvexStatus, Schedule};
 use emsbench::model::Model;
 use emsbench::solver::{self, grid_tolerance, DpSettings, Problem};
 use emsbench::{cycle, vehicle::Vehicle};
@@ -17,7 +17,8 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
     let step = 0.001;
     let p = Problem::from_tables(&model, &trip, &tables, step);
     let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {});
-    let (cc, sol, run) = cross_check(&model, &trip, &tables, &dp).unwrap();
+    let schedule = Schedule::from_dp(&dp, &tables).unwrap();
+    let (cc, sol, run) = cross_check(&model, &trip, &tables, &schedule).unwrap();
     assert_eq!(cc.status, ConvexStatus::Solved);
     let rel = (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g;
     assert!(

@@ -112,18 +112,68 @@ pub struct CrossCheck {
     pub solve_s: f64,
 }
 
-/// Runs the cross-check on the DP's engine schedule.
+/// The engine schedule and reference the programme is built on (the DP's).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    /// Engine on/off per step.
+    pub engine_on: Vec<bool>,
+    /// SoC per sample 0..=N.
+    pub soc: Vec<f64>,
+    /// Terminal power per step [W].
+    pub power_w: Vec<f64>,
+    /// The reference's fuel [g].
+    pub fuel_g: f64,
+}
+
+impl Schedule {
+    /// The schedule of a DP solution.
+    pub fn from_dp(dp: &DpSolution, tables: &[CandidateTable]) -> Result<Self, String> {
+        if dp.path.len() != tables.len() || dp.soc.len() != tables.len() + 1 {
+            return Err("the DP solution does not cover the cycle (was it optimal?)".into());
+        }
+        Ok(Schedule {
+            engine_on: dp.engine_on.clone(),
+            soc: dp.soc.clone(),
+            power_w: (0..tables.len())
+                .map(|k| tables[k].power_w[dp.path[k]])
+                .collect(),
+            fuel_g: dp.fuel_g,
+        })
+    }
+
+    /// The schedule of a recorded run (e.g. the DP's replayed trajectory).
+    pub fn from_run(
+        t: &sim::Trajectory,
+        fuel_g: f64,
+        tables: &[CandidateTable],
+    ) -> Result<Self, String> {
+        let n = tables.len();
+        if t.samples.len() != n + 1 {
+            return Err("the trajectory does not cover the cycle".into());
+        }
+        Ok(Schedule {
+            engine_on: t.samples[..n].iter().map(|x| x.engine_on).collect(),
+            soc: t.samples.iter().map(|x| x.soc).collect(),
+            power_w: (0..n)
+                .map(|k| tables[k].power_w[t.samples[k].candidate])
+                .collect(),
+            fuel_g,
+        })
+    }
+}
+
+/// Runs the cross-check on an engine schedule (the DP's).
 pub fn cross_check(
     model: &Model,
     cycle: &DriveCycle,
     tables: &[CandidateTable],
-    dp: &DpSolution,
+    dp: &Schedule,
 ) -> Result<(CrossCheck, ConvexSolution, SimResult), String> {
     let n = tables.len();
-    if dp.path.len() != n || dp.soc.len() != n + 1 {
-        return Err("the DP solution does not cover the cycle (was it optimal?)".into());
+    if dp.engine_on.len() != n || dp.soc.len() != n + 1 || dp.power_w.len() != n {
+        return Err("the schedule does not cover the cycle".into());
     }
-    let power_ref: Vec<f64> = (0..n).map(|k| tables[k].power_w[dp.path[k]]).collect();
+    let power_ref = dp.power_w.clone();
     let cfg = &model.vehicle.config.battery;
     let input = ConvexInput {
         tables,

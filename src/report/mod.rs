@@ -44,6 +44,8 @@ pub struct ReportInput<'a> {
     pub cases: &'a [Case],
     /// The trip-distance experiment.
     pub estimate: &'a [EstimatePoint],
+    /// The convex cross-check.
+    pub convex: &'a [crate::run::ConvexRow],
     /// The equivalence-factor sweep, if it ran.
     pub sweep: Option<&'a SweepResult>,
 }
@@ -279,6 +281,58 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         image(&mut md, "gap to DP per cycle [g]", &file);
         let bars = figures::gap_bars(&c, &inactive, false);
         jobs.push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
+    }
+
+    // --- Convex cross-check.
+    md.push_str("## Convex cross-check\n\n");
+    if r.convex.is_empty() {
+        md.push_str(if r.experiments {
+            "Not run: it needs the DP and a cycle beyond the electric range.\n\n"
+        } else {
+            "Not run: the run was started with `--no-experiments`.\n\n"
+        });
+    } else {
+        md.push_str(
+            "A second, independent optimum for the continuous decisions: the engine on/off \
+             schedule fixed to the DP's, the split solved as a second-order cone programme \
+             (clarabel) on convex quadratic fits of each step's candidates, its solution run \
+             on the true model (`emsbench convex`). *Gap* is its corrected fuel against the \
+             DP's; *objective* is the convex model's own optimum; *cone slack* the largest \
+             relative slack of the battery-loss cone (0 = tight).\n\n",
+        );
+        let head: Vec<String> = [
+            "cycle",
+            "status",
+            "DP g",
+            "convex g (true model)",
+            "gap %",
+            "objective g",
+            "cone slack",
+            "fit max g",
+            "iterations",
+            "solve s",
+        ]
+        .map(String::from)
+        .to_vec();
+        let rows: Vec<Vec<String>> = r
+            .convex
+            .iter()
+            .map(|x| {
+                vec![
+                    md_escape(&x.cycle),
+                    md_escape(&x.status),
+                    f(x.dp_fuel_g, 1),
+                    f(x.fuel_corrected_g, 1),
+                    signed(x.gap_pct, 3),
+                    f(x.objective_g, 1),
+                    x.relaxation_gap.map_or("—".into(), |v| format!("{v:.1e}")),
+                    f(x.fit_max_abs_g, 3),
+                    x.iterations.map_or("—".into(), |n| n.to_string()),
+                    f(x.solve_s, 2),
+                ]
+            })
+            .collect();
+        table(&mut md, &head, &rows);
     }
 
     // --- Against the rule-based CDCS.
