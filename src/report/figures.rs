@@ -337,11 +337,10 @@ pub fn validation_chart(v: &FactorValidation) -> Chart {
     }
     for (k, e) in v.estimates.iter().enumerate() {
         ch.add(
-            format!(
-                "{} (mean {:+.1} %)",
-                e.name,
-                e.error_pct.unwrap_or(f64::NAN)
-            ),
+            match e.error_pct {
+                Some(err) => format!("{} (mean {err:+.1} %)", e.name),
+                None => e.name.clone(),
+            },
             e.values
                 .iter()
                 .enumerate()
