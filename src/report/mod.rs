@@ -135,6 +135,38 @@ fn signed(x: Option<f64>, p: usize) -> String {
         .map_or("—".to_string(), |v| format!("{v:+.p$}"))
 }
 
+/// A figure of a summary row.
+type RowField = fn(&crate::run::Row) -> Option<f64>;
+
+/// Rows of a gap table: the cycle, the DP's `dp_columns` (with their decimals),
+/// then every scored strategy's `gap` (signed, `decimals`).
+fn gap_rows(
+    c: &Cases,
+    cycles: &[&str],
+    dp_columns: &[(RowField, usize)],
+    gap: RowField,
+    decimals: usize,
+) -> Vec<Vec<String>> {
+    cycles
+        .iter()
+        .map(|cy| {
+            let dp = c.row(cy, "dp");
+            let mut row = vec![md_escape(cy)];
+            row.extend(
+                dp_columns
+                    .iter()
+                    .map(|&(field, p)| f(dp.and_then(field), p)),
+            );
+            row.extend(
+                c.scored()
+                    .iter()
+                    .map(|s| signed(c.row(cy, s).and_then(gap), decimals)),
+            );
+            row
+        })
+        .collect()
+}
+
 fn table(out: &mut String, head: &[String], rows: &[Vec<String>]) {
     let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
     out.push_str(&line(head));
@@ -213,35 +245,27 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
             "DP L/100 km".into(),
         ];
         head.extend(scored.iter().map(|s| format!("{s} %")));
-        let mut rows: Vec<Vec<String>> = active
-            .iter()
-            .map(|cy| {
-                let dp = c.row(cy, "dp");
-                let mut row = vec![
-                    md_escape(cy),
-                    f(dp.and_then(|d| d.distance_km), 1),
-                    f(dp.and_then(|d| d.fuel_corrected_g), 1),
-                    f(dp.and_then(|d| d.fuel_l_per_100km), 2),
-                ];
-                row.extend(
-                    scored
-                        .iter()
-                        .map(|s| signed(c.row(cy, s).and_then(|x| x.gap_pct), 2)),
-                );
-                row
-            })
-            .collect();
+        let dp_columns: [(RowField, usize); 3] = [
+            (|r| r.distance_km, 1),
+            (|r| r.fuel_corrected_g, 1),
+            (|r| r.fuel_l_per_100km, 2),
+        ];
+        let mut rows = gap_rows(&c, &active, &dp_columns, |r| r.gap_pct, 2);
         let mut mean_row = vec![
             "**mean**".into(),
             String::new(),
             String::new(),
             String::new(),
         ];
-        mean_row.extend(
-            averages
-                .iter()
-                .map(|a| format!("**{}**", signed(a.mean_pct, 2))),
-        );
+        // A strategy that failed on a cycle is averaged over fewer: say so.
+        mean_row.extend(averages.iter().map(|a| {
+            let m = format!("**{}**", signed(a.mean_pct, 2));
+            if a.cycles == active.len() {
+                m
+            } else {
+                format!("{m} ({} of {})", a.cycles, active.len())
+            }
+        }));
         let mut max_row = vec!["max".into(), String::new(), String::new(), String::new()];
         max_row.extend(averages.iter().map(|a| signed(a.max_pct, 2)));
         rows.push(mean_row);
@@ -259,23 +283,9 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         );
         let mut head = vec!["cycle".into(), "km".into(), "DP g".into()];
         head.extend(scored.iter().map(|s| format!("{s} g")));
-        let rows: Vec<Vec<String>> = inactive
-            .iter()
-            .map(|cy| {
-                let dp = c.row(cy, "dp");
-                let mut row = vec![
-                    md_escape(cy),
-                    f(dp.and_then(|d| d.distance_km), 1),
-                    f(dp.and_then(|d| d.fuel_corrected_g), 1),
-                ];
-                row.extend(
-                    scored
-                        .iter()
-                        .map(|s| signed(c.row(cy, s).and_then(|x| x.gap_g), 1)),
-                );
-                row
-            })
-            .collect();
+        let dp_columns: [(RowField, usize); 2] =
+            [(|r| r.distance_km, 1), (|r| r.fuel_corrected_g, 1)];
+        let rows = gap_rows(&c, &inactive, &dp_columns, |r| r.gap_g, 1);
         table(&mut md, &head, &rows);
         let file = chart_path("gap_g");
         image(&mut md, "gap to DP per cycle [g]", &file);
