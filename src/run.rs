@@ -419,10 +419,7 @@ fn convex_row(
         .and_then(|s| crate::convex::cross_check(model, cycle, tables, &s));
     match result {
         Ok((cc, _, _)) => {
-            row.status = serde_json::to_value(cc.status)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default();
+            row.status = cc.status.as_str().to_string();
             row.fuel_corrected_g = Some(cc.fuel_corrected_g);
             row.gap_pct = gap_pct(Some(dp_fuel_g), Some(cc.fuel_corrected_g));
             row.objective_g = Some(cc.objective_g);

@@ -13,7 +13,7 @@ use crate::cycle::DriveCycle;
 use crate::model::{CandidateTable, Model};
 use crate::sim::{self, SimOptions, SimResult, StepContext, Strategy, TripInfo};
 use crate::solver::DpSolution;
-use socp::{ConvexInput, ConvexSolution, ConvexStatus};
+use socp::{hull_candidates, ConvexInput, ConvexSolution, ConvexStatus};
 
 /// Follows the programme's SoC path: per step, among the battery-feasible
 /// candidates of the scheduled engine state that lie on the step's lower convex
@@ -50,39 +50,6 @@ impl Strategy for Follower {
             .map(|(c, _)| c)
             .or_else(|| sim::least_fuel_feasible(ctx))
     }
-}
-
-/// Indices of the candidates of `engine_on` on the lower convex hull of
-/// (power, fuel).
-fn hull_candidates(t: &CandidateTable, engine_on: bool) -> Vec<usize> {
-    let mut idx: Vec<usize> = (0..t.len())
-        .filter(|&c| t.engine_on[c] == engine_on)
-        .collect();
-    idx.sort_by(|&a, &b| {
-        t.power_w[a]
-            .total_cmp(&t.power_w[b])
-            .then(t.fuel_g[a].total_cmp(&t.fuel_g[b]))
-    });
-    let mut h: Vec<usize> = Vec::new();
-    for c in idx {
-        if let Some(&last) = h.last() {
-            if (t.power_w[c] - t.power_w[last]).abs() < 1e-9 {
-                continue;
-            }
-        }
-        while h.len() >= 2 {
-            let (a, b) = (h[h.len() - 2], h[h.len() - 1]);
-            let cross = (t.power_w[b] - t.power_w[a]) * (t.fuel_g[c] - t.fuel_g[a])
-                - (t.fuel_g[b] - t.fuel_g[a]) * (t.power_w[c] - t.power_w[a]);
-            if cross <= 0.0 {
-                h.pop();
-            } else {
-                break;
-            }
-        }
-        h.push(c);
-    }
-    h
 }
 
 /// The cross-check's figures.

@@ -50,22 +50,31 @@ pub struct StepModel {
     pub hull_max_abs_g: f64,
 }
 
-/// Lower convex hull of points sorted by x (monotone chain).
-fn lower_hull(mut pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    pts.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9);
-    let mut h: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
-    for p in pts {
-        while h.len() >= 2 {
-            let (a, b) = (h[h.len() - 2], h[h.len() - 1]);
+/// Candidates of `engine_on` on the lower convex hull of (power, fuel), in
+/// ascending power (monotone chain; of candidates with equal power the
+/// least-fuel one).
+pub fn hull_candidates(t: &CandidateTable, engine_on: bool) -> Vec<usize> {
+    let pt = |c: usize| (t.power_w[c], t.fuel_g[c]);
+    let mut idx: Vec<usize> = (0..t.len())
+        .filter(|&c| t.engine_on[c] == engine_on)
+        .collect();
+    idx.sort_by(|&a, &b| {
+        let (pa, pb) = (pt(a), pt(b));
+        pa.0.total_cmp(&pb.0).then(pa.1.total_cmp(&pb.1))
+    });
+    idx.dedup_by(|a, b| (pt(*a).0 - pt(*b).0).abs() < 1e-9);
+    let mut h: Vec<usize> = Vec::with_capacity(idx.len());
+    for c in idx {
+        let p = pt(c);
+        while let [.., a, b] = h[..] {
+            let (a, b) = (pt(a), pt(b));
             let cross = (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0);
-            if cross <= 0.0 {
-                h.pop();
-            } else {
+            if cross > 0.0 {
                 break;
             }
+            h.pop();
         }
-        h.push(p);
+        h.push(c);
     }
     h
 }
@@ -73,14 +82,13 @@ fn lower_hull(mut pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 /// The step's convex model for the engine state `engine_on`; `None` when no
 /// candidate has that state.
 pub fn step_model(t: &CandidateTable, engine_on: bool) -> Option<StepModel> {
-    let pts: Vec<(f64, f64)> = (0..t.len())
-        .filter(|&c| t.engine_on[c] == engine_on)
+    let hull: Vec<(f64, f64)> = hull_candidates(t, engine_on)
+        .into_iter()
         .map(|c| (t.power_w[c], t.fuel_g[c]))
         .collect();
-    if pts.is_empty() {
+    if hull.is_empty() {
         return None;
     }
-    let hull = lower_hull(pts);
     let (x, y): (Vec<f64>, Vec<f64>) = hull.iter().copied().unzip();
     let fuel = if hull.len() >= 3 {
         convex_quadratic(&x, &y)?
@@ -114,6 +122,17 @@ pub enum ConvexStatus {
     Infeasible,
     /// Any other ending (numerical trouble, iteration limit).
     NumericalError,
+}
+
+impl ConvexStatus {
+    /// The status as written in JSON and the report.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ConvexStatus::Solved => "solved",
+            ConvexStatus::Infeasible => "infeasible",
+            ConvexStatus::NumericalError => "numerical_error",
+        }
+    }
 }
 
 /// The programme's solution.
@@ -355,13 +374,21 @@ mod tests {
 
     #[test]
     fn the_lower_hull_drops_points_above_it() {
-        let h = lower_hull(vec![
-            (0.0, 3.0),
-            (1.0, 1.0),
-            (2.0, 2.5),
-            (3.0, 0.5),
-            (2.0, 0.8),
-        ]);
-        assert_eq!(h, vec![(0.0, 3.0), (1.0, 1.0), (3.0, 0.5)]);
+        let mut t = CandidateTable::default();
+        for (p, f) in [(0.0, 3.0), (1.0, 1.0), (2.0, 2.5), (3.0, 0.5), (2.0, 0.8)] {
+            t.power_w.push(p);
+            t.fuel_g.push(f);
+            t.engine_on.push(true);
+            t.controls.push(crate::model::Control {
+                engine_on: true,
+                u1: 0.0,
+                u2: 0.0,
+                i1: 0,
+                i2: 0,
+            });
+        }
+        // (2, 2.5) lies above; so does (2, 0.8), above the chord from (1, 1) to (3, 0.5).
+        assert_eq!(hull_candidates(&t, true), vec![0, 1, 3]);
+        assert!(hull_candidates(&t, false).is_empty());
     }
 }

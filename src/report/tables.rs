@@ -220,31 +220,35 @@ fn step_durations(t: &Trajectory) -> impl Iterator<Item = f64> + '_ {
     t.samples.windows(2).map(|w| w[1].time_s - w[0].time_s)
 }
 
-/// Cumulative fuel including start fuel [g] at every sample, against distance [km].
-pub fn cumulative_fuel(t: &Trajectory, start_fuel_g: f64) -> Vec<(f64, f64)> {
+/// `∫ rate dt` at every sample against distance [km]; `rate(k, dt)` is what
+/// step k adds.
+fn cumulative(t: &Trajectory, rate: impl Fn(usize, f64) -> f64) -> Vec<(f64, f64)> {
+    let km = |k: usize| t.samples[k].distance_m / 1e3;
     let mut acc = 0.0;
     let mut out = Vec::with_capacity(t.samples.len());
-    out.push((t.samples[0].distance_m / 1e3, 0.0));
+    out.push((km(0), 0.0));
     for (k, dt) in step_durations(t).enumerate() {
-        acc += t.samples[k].fuel_gps * dt;
-        if t.starts.get(k).copied().unwrap_or(false) {
-            acc += start_fuel_g;
-        }
-        out.push((t.samples[k + 1].distance_m / 1e3, acc));
+        acc += rate(k, dt);
+        out.push((km(k + 1), acc));
     }
     out
 }
 
+/// Cumulative fuel including start fuel [g] at every sample, against distance [km].
+pub fn cumulative_fuel(t: &Trajectory, start_fuel_g: f64) -> Vec<(f64, f64)> {
+    cumulative(t, |k, dt| {
+        let start = if t.starts.get(k).copied().unwrap_or(false) {
+            start_fuel_g
+        } else {
+            0.0
+        };
+        t.samples[k].fuel_gps * dt + start
+    })
+}
+
 /// Accumulated battery losses `∫ R·i² dt` [kJ] against distance [km] (thesis eq. 6.7).
 pub fn cumulative_loss(t: &Trajectory) -> Vec<(f64, f64)> {
-    let mut acc = 0.0;
-    let mut out = Vec::with_capacity(t.samples.len());
-    out.push((t.samples[0].distance_m / 1e3, 0.0));
-    for (k, dt) in step_durations(t).enumerate() {
-        acc += t.battery[k].loss_w * dt / 1e3;
-        out.push((t.samples[k + 1].distance_m / 1e3, acc));
-    }
-    out
+    cumulative(t, |k, dt| t.battery[k].loss_w * dt / 1e3)
 }
 
 /// Mean and standard deviation of a strategy's `s` over the steps where it has
