@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 use emsbench::analysis::{self, SweepSettings};
+use emsbench::convex::socp::FuelModel;
 use emsbench::cycle::{self, DriveCycle};
 use emsbench::io::{trajectory_csv, write_atomic};
 use emsbench::model::Model;
@@ -83,15 +84,19 @@ enum Command {
     /// the target: the trip is within the electric range), unreachable (exit
     /// status 2), iteration_limit.
     Pmp(PmpArgs),
-    /// The convex cross-check: the continuous power split on the DP's engine
-    /// on/off schedule as a second-order cone programme (clarabel).
+    /// The convex cross-check: the continuous power split on a fixed engine
+    /// on/off schedule (the DP's by default) as a second-order cone programme
+    /// (clarabel).
     ///
     /// Per step the candidates of the scheduled engine state give (battery power,
-    /// fuel) pairs; their lower convex hull, fitted by a convex quadratic (faer
-    /// least squares), is the step's fuel model. The battery loss is a cone
-    /// (tight at the optimum: `relaxation_gap`). The solution is evaluated on the
-    /// true model by following its SoC path with the candidates, so `fuel_g`
-    /// compares with the DP's. Exits with status 2 when the programme is
+    /// fuel) pairs; their lower convex hull (piecewise linear, or a convex
+    /// quadratic fitted to it with faer: --fuel-model) is the step's fuel model.
+    /// The battery loss is a cone, tight at the optimum (`relaxation_gap` at the
+    /// solver's point; the solution is then polished to the tight point). The
+    /// solution is evaluated on the true model by following its SoC path with
+    /// the candidates, so `fuel_g` compares with the DP's. The component maps'
+    /// convex quadratic fits (engine, rear motor, ISG) at the schedule's speeds
+    /// are reported with their errors. Exits with status 2 when the programme is
     /// infeasible.
     Convex(ConvexArgs),
     /// The equivalence-factor sweep: constant-s ECMS runs give (battery energy,
@@ -214,9 +219,20 @@ struct ConvexArgs {
     /// Vehicle file.
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
-    /// SoC grid spacing of the DP that gives the schedule.
+    /// SoC grid spacing of the DP (the schedule, and the figure compared with).
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    /// Engine on/off schedule: `dp`, or a causal strategy's run (rule-cdcs,
+    /// ecms-blended, ecms-cdcs, aecms).
+    #[arg(long, default_value = "dp", value_name = "dp|STRATEGY")]
+    schedule: String,
+    /// Strategy settings (TOML) for a strategy's schedule.
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
+    /// Per-step fuel model: the candidates' lower convex hull (exact), or a
+    /// convex quadratic fitted to it.
+    #[arg(long, value_enum, default_value_t = FuelModel::Hull)]
+    fuel_model: FuelModel,
     /// Write the figures as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -1066,53 +1082,136 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
 }
 
 fn convex(a: &ConvexArgs) -> Result<()> {
+    use emsbench::convex::{cross_check, CrossCheck, Schedule};
     anyhow::ensure!(
         a.soc_step > 0.0 && a.soc_step < 0.5,
         "--soc-step must lie in (0, 0.5), got {}",
         a.soc_step
     );
+    anyhow::ensure!(
+        a.schedule == "dp"
+            || (strategy::NAMES.contains(&a.schedule.as_str()) && a.schedule != "ecms-const"),
+        "--schedule must be dp, rule-cdcs, ecms-blended, ecms-cdcs or aecms, got `{}`",
+        a.schedule
+    );
     let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
     let cycle = load_cycle(&a.cycle)?;
+    let settings = load_settings(a.settings.as_deref())?;
     let tables = model.tables(&cycle)?;
     let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step);
-    let settings = DpSettings {
+    let dp_settings = DpSettings {
         soc_step: a.soc_step,
         ..DpSettings::default()
     };
-    let dp = solver::solve_dp(&p, &settings, &|_| {});
+    let dp = solver::solve_dp(&p, &dp_settings, &|_| {});
     if let DpStatus::Infeasible { step, reason, .. } = &dp.status {
-        eprintln!("error: the DP that gives the schedule is infeasible at step {step}: {reason}");
+        eprintln!("error: the DP is infeasible at step {step}: {reason}");
         return Err(Infeasible.into());
     }
-    let schedule = emsbench::convex::Schedule::from_dp(&dp, &tables).map_err(anyhow::Error::msg)?;
-    let (cc, _sol, run) = emsbench::convex::cross_check(&model, &cycle, &tables, &schedule)
+    let schedule = if a.schedule == "dp" {
+        Schedule::from_dp(&dp, &tables).map_err(anyhow::Error::msg)?
+    } else {
+        let mut strat =
+            strategy::build(&a.schedule, &settings, None).map_err(anyhow::Error::msg)?;
+        let run = sim::simulate_tables(
+            &model,
+            &cycle,
+            &tables,
+            strat.as_mut(),
+            &SimOptions::default(),
+            std::time::Instant::now(),
+        )
+        .with_context(|| format!("simulating `{}` on `{}`", a.schedule, cycle.name))?;
+        Schedule::from_run(
+            &a.schedule,
+            &run.trajectory,
+            run.metrics.fuel_corrected_g,
+            &tables,
+        )
+        .map_err(anyhow::Error::msg)?
+    };
+    let (cc, _sol, run) = cross_check(&model, &cycle, &tables, &schedule, a.fuel_model)
         .map_err(|e| anyhow::anyhow!("convex cross-check on `{}`: {e}", cycle.name))?;
-    let gap = 100.0 * (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g.max(f64::MIN_POSITIVE);
+    // The gap where the DP burns fuel at all (else the DP's fuel is the figure).
+    let gap = (dp.fuel_g > 0.0).then(|| 100.0 * (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g);
     println!("cycle            {}", cycle.name);
-    println!("status           {:?}", cc.status);
     println!(
-        "fuel (true)      {:.2} g, corrected {:.2} g  (DP {:.2} g: {:+.3} %)",
-        cc.fuel_g, cc.fuel_corrected_g, dp.fuel_g, gap
+        "schedule         {} ({} g), fuel model {}",
+        cc.schedule,
+        format_args!("{:.2}", cc.schedule_fuel_g),
+        cc.fuel_model.as_str()
     );
     println!(
-        "objective        {:.2} g  (the convex model's fuel)",
+        "status           {} (clarabel: {})",
+        cc.status.as_str(),
+        cc.solver_status
+    );
+    println!(
+        "fuel (true)      {:.2} g, corrected {:.2} g  (DP {:.2} g{})",
+        cc.fuel_g,
+        cc.fuel_corrected_g,
+        dp.fuel_g,
+        gap.map_or(String::new(), |g| format!(": {g:+.3} %"))
+    );
+    println!(
+        "objective        {:.2} g  (the convex model's fuel, starts included)",
         cc.objective_g
     );
-    println!("SoC final        {:.4}", cc.soc_final);
     println!(
-        "relaxation gap   {:.2e}  (largest relative slack of the loss cone)",
+        "SoC final        {:.4}  (true model; tracks the programme's path within {:.1e})",
+        cc.soc_final, cc.soc_tracking_max
+    );
+    println!(
+        "relaxation gap   {:.2e}  (largest slack of the loss cone at the solver's point, relative to the step's loss)",
         cc.relaxation_gap
     );
     println!(
-        "fit error        max {:.4} g, RMS {:.5} g per step",
+        "polished         SoC moved by {:.1e}, bounds violated by {:.1e}",
+        cc.polish_soc_shift, cc.polish_violation
+    );
+    println!(
+        "hull fit         max {:.4} g, RMS {:.5} g per step  (quadratic vs hull vertices)",
         cc.fit_max_abs_g, cc.fit_rms_g
     );
+    let c = &cc.component_fits;
+    for (name, e) in [
+        ("engine", &c.engine),
+        ("rear motor", &c.motor),
+        ("ISG", &c.isg),
+    ] {
+        println!(
+            "{name:<16} {} fits: max {:.1} W ({:.2} %), RMS {:.1} W{}",
+            e.fits,
+            e.max_abs_w,
+            100.0 * e.max_rel,
+            e.rms_w,
+            if e.convexified > 0 {
+                format!(", {} made linear", e.convexified)
+            } else {
+                String::new()
+            }
+        );
+    }
     println!(
         "solve            {:.3} s, {} iterations",
         cc.solve_s, cc.iterations
     );
     if let Some(path) = &a.json {
-        write_atomic(path, serde_json::to_string_pretty(&cc)?.as_bytes())
+        #[derive(serde::Serialize)]
+        struct Out<'a> {
+            cycle: &'a str,
+            dp_fuel_g: f64,
+            gap_pct: Option<f64>,
+            #[serde(flatten)]
+            check: &'a CrossCheck,
+        }
+        let out = Out {
+            cycle: &cycle.name,
+            dp_fuel_g: dp.fuel_g,
+            gap_pct: gap,
+            check: &cc,
+        };
+        write_atomic(path, serde_json::to_string_pretty(&out)?.as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     if let Some(path) = &a.csv {
@@ -1120,7 +1219,10 @@ fn convex(a: &ConvexArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     if cc.status == emsbench::convex::socp::ConvexStatus::Infeasible {
-        eprintln!("error: the convex programme is infeasible on this schedule");
+        eprintln!(
+            "error: the convex programme is infeasible on the {} schedule (it cannot meet the SoC target or window)",
+            cc.schedule
+        );
         return Err(Infeasible.into());
     }
     Ok(())

@@ -11,6 +11,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::convex::socp::FuelModel;
 use crate::cycle::{self, DriveCycle};
 use crate::model::{CandidateTable, Model};
 use crate::sim::{simulate_tables, Metrics, Replay, SimOptions, Trajectory};
@@ -56,7 +57,7 @@ pub struct RunSpec {
 }
 
 /// The convex cross-check on one cycle (see [`crate::convex`]).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ConvexRow {
     /// Cycle.
     pub cycle: String,
@@ -70,10 +71,32 @@ pub struct ConvexRow {
     pub gap_pct: Option<f64>,
     /// The convex model's own optimum [g].
     pub objective_g: Option<f64>,
-    /// Largest relative slack of the loss cone.
+    /// Largest relative slack of the loss cone at the solver's point.
     pub relaxation_gap: Option<f64>,
-    /// Largest error of a step's fuel fit [g].
+    /// Largest bound violation of the polished (tight) point.
+    pub polish_violation: Option<f64>,
+    /// Largest SoC distance of the true-model run from the programme's path.
+    pub soc_tracking_max: Option<f64>,
+    /// Largest error of a step's quadratic against its hull [g].
     pub fit_max_abs_g: Option<f64>,
+    /// Engine map's quadratic fits at the trip's speeds: largest error [W].
+    pub engine_fit_max_w: Option<f64>,
+    /// … their RMS error [W].
+    pub engine_fit_rms_w: Option<f64>,
+    /// … largest error relative to the map's scale.
+    pub engine_fit_max_rel: Option<f64>,
+    /// Rear motor's fits: largest error [W].
+    pub motor_fit_max_w: Option<f64>,
+    /// … RMS error [W].
+    pub motor_fit_rms_w: Option<f64>,
+    /// … largest relative error.
+    pub motor_fit_max_rel: Option<f64>,
+    /// ISG's fits: largest error [W].
+    pub isg_fit_max_w: Option<f64>,
+    /// … RMS error [W].
+    pub isg_fit_rms_w: Option<f64>,
+    /// … largest relative error.
+    pub isg_fit_max_rel: Option<f64>,
     /// Interior-point iterations.
     pub iterations: Option<u32>,
     /// Solve time [s].
@@ -405,18 +428,11 @@ fn convex_row(
 ) -> ConvexRow {
     let mut row = ConvexRow {
         cycle: name.to_string(),
-        status: String::new(),
         dp_fuel_g: Some(dp_fuel_g),
-        fuel_corrected_g: None,
-        gap_pct: None,
-        objective_g: None,
-        relaxation_gap: None,
-        fit_max_abs_g: None,
-        iterations: None,
-        solve_s: None,
+        ..ConvexRow::default()
     };
-    let result = crate::convex::Schedule::from_run(dp, dp_fuel_g, tables)
-        .and_then(|s| crate::convex::cross_check(model, cycle, tables, &s));
+    let result = crate::convex::Schedule::from_run("dp", dp, dp_fuel_g, tables)
+        .and_then(|s| crate::convex::cross_check(model, cycle, tables, &s, FuelModel::default()));
     match result {
         Ok((cc, _, _)) => {
             row.status = cc.status.as_str().to_string();
@@ -424,7 +440,33 @@ fn convex_row(
             row.gap_pct = gap_pct(Some(dp_fuel_g), Some(cc.fuel_corrected_g));
             row.objective_g = Some(cc.objective_g);
             row.relaxation_gap = Some(cc.relaxation_gap);
+            row.polish_violation = Some(cc.polish_violation);
+            row.soc_tracking_max = Some(cc.soc_tracking_max);
             row.fit_max_abs_g = Some(cc.fit_max_abs_g);
+            let c = &cc.component_fits;
+            (
+                row.engine_fit_max_w,
+                row.engine_fit_rms_w,
+                row.engine_fit_max_rel,
+            ) = (
+                Some(c.engine.max_abs_w),
+                Some(c.engine.rms_w),
+                Some(c.engine.max_rel),
+            );
+            (
+                row.motor_fit_max_w,
+                row.motor_fit_rms_w,
+                row.motor_fit_max_rel,
+            ) = (
+                Some(c.motor.max_abs_w),
+                Some(c.motor.rms_w),
+                Some(c.motor.max_rel),
+            );
+            (row.isg_fit_max_w, row.isg_fit_rms_w, row.isg_fit_max_rel) = (
+                Some(c.isg.max_abs_w),
+                Some(c.isg.rms_w),
+                Some(c.isg.max_rel),
+            );
             row.iterations = Some(cc.iterations);
             row.solve_s = Some(cc.solve_s);
         }

@@ -762,3 +762,58 @@ fn convex_names_a_bad_cycle() {
         "--soc-step must lie in (0, 0.5)",
     );
 }
+
+#[test]
+fn convex_writes_its_figures_on_a_strategys_schedule() {
+    fails_with(
+        &["convex", "--cycle", "udds", "--schedule", "bogus"],
+        "--schedule must be dp, rule-cdcs",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("c.json");
+    let out = emsbench(&[
+        "convex",
+        "--cycle",
+        "nedc*6",
+        "--schedule",
+        "rule-cdcs",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in [
+        "cycle",
+        "status",
+        "schedule",
+        "fuel_model",
+        "fuel_g",
+        "objective_g",
+        "soc_final",
+        "relaxation_gap",
+        "solve_s",
+        "iterations",
+        "dp_fuel_g",
+        "schedule_fuel_g",
+    ] {
+        assert!(m.get(key).is_some(), "missing {key} in {m}");
+    }
+    assert_eq!(m["status"], "solved");
+    assert_eq!(m["schedule"], "rule-cdcs");
+    for part in ["engine", "motor", "isg"] {
+        let e = &m["component_fits"][part];
+        assert!(e["max_abs_w"].as_f64().unwrap() >= e["rms_w"].as_f64().unwrap());
+    }
+    // Between the DP's optimum and the rule's own split.
+    let (fuel, dp, rule) = (
+        m["fuel_corrected_g"].as_f64().unwrap(),
+        m["dp_fuel_g"].as_f64().unwrap(),
+        m["schedule_fuel_g"].as_f64().unwrap(),
+    );
+    assert!(dp <= fuel * 1.002 && fuel <= rule, "{m}");
+}

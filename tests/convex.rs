@@ -1,12 +1,19 @@
-//! The convex cross-check on the DP's schedule agrees with the DP.
+//! The convex cross-check on the DP's schedule agrees with the DP; on a causal
+//! strategy's schedule it improves on the strategy and stays above the DP.
 
-use emsbench::convex::{cross_check, socp::ConvexStatus, Schedule};
+use emsbench::convex::{cross_check, socp::ConvexStatus, socp::FuelModel, Schedule};
 use emsbench::model::Model;
+use emsbench::sim::{self, SimOptions};
 use emsbench::solver::{self, grid_tolerance, DpSettings, Problem};
+use emsbench::strategy::{self, StrategySettings};
 use emsbench::{cycle, vehicle::Vehicle};
 
 /// How close the convex solution on the true model must come to the DP.
 const AGREEMENT: f64 = 0.01;
+/// The loss cone's largest relative slack at the solver's point.
+const TIGHT: f64 = 1e-6;
+/// Bound violation allowed to the polished (tight) point: rounding only.
+const POLISH_TOL: f64 = 1e-9;
 
 #[test]
 fn convex_split_on_the_dp_schedule_matches_the_dp() {
@@ -18,7 +25,7 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
     let p = Problem::from_tables(&model, &trip, &tables, step);
     let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {});
     let schedule = Schedule::from_dp(&dp, &tables).unwrap();
-    let (cc, sol, run) = cross_check(&model, &trip, &tables, &schedule).unwrap();
+    let (cc, sol, run) = cross_check(&model, &trip, &tables, &schedule, FuelModel::Hull).unwrap();
     assert_eq!(cc.status, ConvexStatus::Solved);
     let rel = (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g;
     assert!(
@@ -29,14 +36,16 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
     );
     // DP ≤ every strategy on the same model, up to the DP's grid error.
     assert!(rel >= -grid_tolerance(step), "{rel}");
-    // The programme's own optimum: no worse than the DP's (continuous split),
-    // up to the grid error and the fits.
+    // The programme's own optimum: no worse than the DP's (continuous split on
+    // the exact hull), up to the grid error.
     assert!(
         cc.objective_g <= dp.fuel_g * (1.0 + grid_tolerance(step)),
         "{cc:?}"
     );
-    // The loss cone is tight at the optimum; the SoC path ends on the target.
-    assert!(cc.relaxation_gap < 1e-3, "{cc:?}");
+    // The loss cone is tight at the optimum; the polished point is feasible;
+    // the SoC path ends on the target and the run follows it.
+    assert!(cc.relaxation_gap <= TIGHT, "{cc:?}");
+    assert!(cc.polish_violation <= POLISH_TOL, "{cc:?}");
     let target = model.vehicle.config.battery.soc_final;
     assert!(sol.soc.last().unwrap() + 1e-6 >= target);
     assert!(
@@ -44,6 +53,47 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
         "{}",
         run.metrics.soc_final
     );
-    // The fits: a step's quadratic against its hull.
+    assert!(cc.soc_tracking_max < 0.005, "{cc:?}");
+    // The fits: a step's quadratic against its hull, and the component maps.
     assert!(cc.fit_max_abs_g < 0.1, "{cc:?}");
+    let c = &cc.component_fits;
+    assert!(c.engine.fits > 0 && c.motor.fits > 0 && c.isg.fits > 0);
+    for e in [&c.engine, &c.motor, &c.isg] {
+        assert!(e.max_rel < 0.01 && e.rms_w <= e.max_abs_w, "{c:?}");
+    }
+}
+
+#[test]
+fn convex_split_on_the_rule_schedule_lies_between_the_dp_and_the_rule() {
+    let model = Model::new(Vehicle::builtin());
+    let trip = cycle::resolve("trip7").unwrap();
+    let tables = model.tables(&trip).unwrap();
+    let step = 0.001;
+    let p = Problem::from_tables(&model, &trip, &tables, step);
+    let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {});
+    let mut rule = strategy::build("rule-cdcs", &StrategySettings::default(), None).unwrap();
+    let run = sim::simulate_tables(
+        &model,
+        &trip,
+        &tables,
+        rule.as_mut(),
+        &SimOptions::default(),
+        std::time::Instant::now(),
+    )
+    .unwrap();
+    let rule_g = run.metrics.fuel_corrected_g;
+    let schedule = Schedule::from_run("rule-cdcs", &run.trajectory, rule_g, &tables).unwrap();
+    for model_kind in [FuelModel::Hull, FuelModel::Quadratic] {
+        let (cc, _, _) = cross_check(&model, &trip, &tables, &schedule, model_kind).unwrap();
+        assert_eq!(cc.status, ConvexStatus::Solved, "{model_kind:?}");
+        assert!(cc.relaxation_gap <= TIGHT, "{cc:?}");
+        // The optimal split on the rule's engine schedule: no worse than the
+        // rule's own split, no better than the DP's optimum.
+        assert!(cc.fuel_corrected_g <= rule_g, "{cc:?} vs rule {rule_g}");
+        assert!(
+            cc.fuel_corrected_g >= dp.fuel_g * (1.0 - grid_tolerance(step)),
+            "{cc:?} vs DP {}",
+            dp.fuel_g
+        );
+    }
 }

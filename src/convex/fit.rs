@@ -22,6 +22,10 @@ use crate::vehicle::{Engine, Machine};
 /// Map samples per fit.
 const SAMPLES: usize = 25;
 
+/// A fitted curvature (in the scaled variable) below this fraction of the
+/// samples' magnitude is rounding, not a concave map.
+const CURVATURE_NOISE: f64 = 1e-9;
+
 /// A convex quadratic `c0 + c1·x + c2·x²` fitted to a map over `[x_min, x_max]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct QuadFit {
@@ -35,6 +39,8 @@ pub struct QuadFit {
     pub rms_w: f64,
     /// Largest error against the map samples [W].
     pub max_abs_w: f64,
+    /// Largest magnitude of the samples [W] (the scale of relative errors).
+    pub y_max_abs: f64,
     /// Whether the quadratic term had to be dropped to keep the fit convex.
     pub convexified: bool,
 }
@@ -61,12 +67,15 @@ pub fn convex_quadratic(x: &[f64], y: &[f64]) -> Option<QuadFit> {
             .collect()
     };
     let quad = lstsq(&rows(2), y)?;
+    let y_scale = y.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     let (c, convexified) = if quad.coefficients[2] >= 0.0 {
         (quad.coefficients, false)
     } else {
         let mut c = lstsq(&rows(1), y)?.coefficients;
         c.push(0.0);
-        (c, true)
+        // An affine map fits with a rounding-sized negative curvature: dropping
+        // it is no convexification.
+        (c, quad.coefficients[2] < -CURVATURE_NOISE * y_scale)
     };
     let coefficients = [c[0], c[1] / scale, c[2] / (scale * scale)];
     let fit = QuadFit {
@@ -75,6 +84,7 @@ pub fn convex_quadratic(x: &[f64], y: &[f64]) -> Option<QuadFit> {
         x_max: x.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         rms_w: 0.0,
         max_abs_w: 0.0,
+        y_max_abs: y_scale,
         convexified,
     };
     let errors: Vec<f64> = x.iter().zip(y).map(|(&a, &b)| fit.eval(a) - b).collect();
@@ -123,8 +133,8 @@ pub fn machine_fit(m: &Machine, w_radps: f64) -> Option<QuadFit> {
     convex_quadratic(&x, &y)
 }
 
-/// RMS and largest error of a set of fits, relative to the largest map value
-/// they cover, for the report.
+/// RMS and largest error of a set of fits (in W, and the largest relative to
+/// its map's scale), for the report.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FitErrors {
     /// Fits.
@@ -135,23 +145,30 @@ pub struct FitErrors {
     pub rms_w: f64,
     /// Largest error of any fit [W].
     pub max_abs_w: f64,
+    /// Largest error of any fit relative to the largest magnitude of its map
+    /// samples.
+    pub max_rel: f64,
 }
 
 impl FitErrors {
     /// Summarises fits.
     pub fn of<'a>(fits: impl IntoIterator<Item = &'a QuadFit>) -> Self {
-        let (mut n, mut conv, mut sq, mut max) = (0usize, 0usize, 0.0, 0.0_f64);
+        let (mut n, mut conv, mut sq, mut max, mut rel) = (0usize, 0usize, 0.0, 0.0_f64, 0.0_f64);
         for f in fits {
             n += 1;
             conv += usize::from(f.convexified);
             sq += f.rms_w * f.rms_w;
             max = max.max(f.max_abs_w);
+            if f.y_max_abs > 0.0 {
+                rel = rel.max(f.max_abs_w / f.y_max_abs);
+            }
         }
         FitErrors {
             fits: n,
             convexified: conv,
             rms_w: if n > 0 { (sq / n as f64).sqrt() } else { 0.0 },
             max_abs_w: max,
+            max_rel: rel,
         }
     }
 }

@@ -13,7 +13,8 @@ use crate::cycle::DriveCycle;
 use crate::model::{CandidateTable, Model};
 use crate::sim::{self, SimOptions, SimResult, StepContext, Strategy, TripInfo};
 use crate::solver::DpSolution;
-use socp::{hull_candidates, ConvexInput, ConvexSolution, ConvexStatus};
+use fit::FitErrors;
+use socp::{hull_candidates, ConvexInput, ConvexSolution, ConvexStatus, FuelModel};
 
 /// Follows the programme's SoC path: per step, among the battery-feasible
 /// candidates of the scheduled engine state that lie on the step's lower convex
@@ -52,11 +53,56 @@ impl Strategy for Follower {
     }
 }
 
+/// Errors of the component maps' convex quadratic fits (engine fuel power
+/// against engine power, rear motor and ISG electrical against mechanical
+/// power) at the speeds of the schedule's steps, as in Murgovski et al. 2012.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ComponentFits {
+    /// The engine, at each engine-on step's speed.
+    pub engine: FitErrors,
+    /// The rear motor, at each step's motor speed (at rest: no fit).
+    pub motor: FitErrors,
+    /// The ISG, at each engine-on step's ISG speed.
+    pub isg: FitErrors,
+}
+
+impl ComponentFits {
+    /// Fits every component at the speeds of the steps (engine and ISG only
+    /// where the schedule runs the engine).
+    pub fn of(model: &Model, tables: &[CandidateTable], engine_on: &[bool]) -> Self {
+        let v = &model.vehicle;
+        let steps = || tables.iter().zip(engine_on);
+        let engine: Vec<_> = steps()
+            .filter(|(_, &on)| on)
+            .filter_map(|(t, _)| fit::engine_fit(&v.engine, t.step.engine_radps))
+            .collect();
+        let isg: Vec<_> = steps()
+            .filter(|(_, &on)| on)
+            .filter_map(|(t, _)| fit::machine_fit(&v.isg, t.step.isg_radps()))
+            .collect();
+        let motor: Vec<_> = tables
+            .iter()
+            .filter_map(|t| fit::machine_fit(&v.motor, t.step.em_radps()))
+            .collect();
+        ComponentFits {
+            engine: FitErrors::of(&engine),
+            motor: FitErrors::of(&motor),
+            isg: FitErrors::of(&isg),
+        }
+    }
+}
+
 /// The cross-check's figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CrossCheck {
     /// The programme's status.
     pub status: ConvexStatus,
+    /// clarabel's own status word.
+    pub solver_status: String,
+    /// The engine schedule's source (`dp`, `rule-cdcs`).
+    pub schedule: String,
+    /// The per-step fuel model (`hull` or `quadratic`).
+    pub fuel_model: FuelModel,
     /// Fuel of the solution on the true model (forward simulation) [g].
     pub fuel_g: f64,
     /// Its fuel corrected for the final SoC [g].
@@ -65,23 +111,34 @@ pub struct CrossCheck {
     pub soc_final: f64,
     /// The convex model's fuel, start fuel of the schedule included [g].
     pub objective_g: f64,
-    /// The DP's fuel on the same schedule [g].
-    pub dp_fuel_g: f64,
-    /// Largest relative slack of the loss cone.
+    /// The schedule's own fuel (its source's run) [g].
+    pub schedule_fuel_g: f64,
+    /// Largest slack of the loss cone at the solver's point, relative to the
+    /// step's loss.
     pub relaxation_gap: f64,
-    /// Largest error of a step's quadratic against its hull [g].
+    /// Largest SoC change made by polishing to the tight point.
+    pub polish_soc_shift: f64,
+    /// Largest bound violation of the polished point (0: feasible).
+    pub polish_violation: f64,
+    /// Largest SoC distance of the true-model run from the programme's path.
+    pub soc_tracking_max: f64,
+    /// Largest error of a step's quadratic against its hull's vertices [g].
     pub fit_max_abs_g: f64,
-    /// RMS over steps of the fits' RMS error [g].
+    /// RMS over steps of those fits' RMS error [g].
     pub fit_rms_g: f64,
+    /// The component maps' quadratic fits at the schedule's speeds.
+    pub component_fits: ComponentFits,
     /// Interior-point iterations.
     pub iterations: u32,
     /// Solve time [s].
     pub solve_s: f64,
 }
 
-/// The engine schedule and reference the programme is built on (the DP's).
+/// The engine schedule and reference the programme is built on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
+    /// Where it comes from (`dp`, a strategy's name).
+    pub source: String,
     /// Engine on/off per step.
     pub engine_on: Vec<bool>,
     /// SoC per sample 0..=N.
@@ -99,6 +156,7 @@ impl Schedule {
             return Err("the DP solution does not cover the cycle (was it optimal?)".into());
         }
         Ok(Schedule {
+            source: "dp".into(),
             engine_on: dp.engine_on.clone(),
             soc: dp.soc.clone(),
             power_w: (0..tables.len())
@@ -108,8 +166,10 @@ impl Schedule {
         })
     }
 
-    /// The schedule of a recorded run (e.g. the DP's replayed trajectory).
+    /// The schedule of a recorded run (the DP's replayed trajectory, or a
+    /// strategy's), with its fuel.
     pub fn from_run(
+        source: &str,
         t: &sim::Trajectory,
         fuel_g: f64,
         tables: &[CandidateTable],
@@ -119,6 +179,7 @@ impl Schedule {
             return Err("the trajectory does not cover the cycle".into());
         }
         Ok(Schedule {
+            source: source.into(),
             engine_on: t.samples[..n].iter().map(|x| x.engine_on).collect(),
             soc: t.samples.iter().map(|x| x.soc).collect(),
             power_w: (0..n)
@@ -129,30 +190,32 @@ impl Schedule {
     }
 }
 
-/// Runs the cross-check on an engine schedule (the DP's).
+/// Runs the cross-check on an engine schedule with the given fuel model.
 pub fn cross_check(
     model: &Model,
     cycle: &DriveCycle,
     tables: &[CandidateTable],
-    dp: &Schedule,
+    schedule: &Schedule,
+    fuel_model: FuelModel,
 ) -> Result<(CrossCheck, ConvexSolution, SimResult), String> {
     let n = tables.len();
-    if dp.engine_on.len() != n || dp.soc.len() != n + 1 || dp.power_w.len() != n {
+    let sch = schedule;
+    if sch.engine_on.len() != n || sch.soc.len() != n + 1 || sch.power_w.len() != n {
         return Err("the schedule does not cover the cycle".into());
     }
-    let power_ref = dp.power_w.clone();
     let cfg = &model.vehicle.config.battery;
     let input = ConvexInput {
         tables,
-        engine_on: &dp.engine_on,
-        soc_ref: &dp.soc,
-        power_ref_w: &power_ref,
+        engine_on: &sch.engine_on,
+        soc_ref: &sch.soc,
+        power_ref_w: &sch.power_w,
         battery: &model.vehicle.battery,
         soc_init: cfg.soc_init,
         soc_final: cfg.soc_final,
+        fuel_model,
     };
     let (sol, models) = socp::solve(&input).map_err(|e| e.to_string())?;
-    let starts = dp
+    let starts = sch
         .engine_on
         .iter()
         .scan(false, |prev, &on| {
@@ -164,10 +227,10 @@ pub fn cross_check(
         .count();
     let start_g = starts as f64 * model.vehicle.engine.start_fuel_g;
     let mut follower = Follower {
-        schedule: dp.engine_on.clone(),
+        schedule: sch.engine_on.clone(),
         soc: sol.soc.clone(),
         hull: (0..n)
-            .map(|k| hull_candidates(&tables[k], dp.engine_on[k]))
+            .map(|k| hull_candidates(&tables[k], sch.engine_on[k]))
             .collect(),
     };
     let run = sim::simulate_tables(
@@ -179,19 +242,32 @@ pub fn cross_check(
         std::time::Instant::now(),
     )
     .map_err(|e| e.to_string())?;
-    let fits = models.iter().map(|m| &m.fuel);
-    let errs = fit::FitErrors::of(fits);
+    let errs = FitErrors::of(models.iter().map(|m| &m.fuel));
+    let soc_tracking_max = run
+        .trajectory
+        .samples
+        .iter()
+        .zip(&sol.soc)
+        .map(|(a, &b)| (a.soc - b).abs())
+        .fold(0.0, f64::max);
     Ok((
         CrossCheck {
             status: sol.status,
+            solver_status: sol.solver_status.clone(),
+            schedule: sch.source.clone(),
+            fuel_model,
             fuel_g: run.metrics.fuel_g,
             fuel_corrected_g: run.metrics.fuel_corrected_g,
             soc_final: run.metrics.soc_final,
             objective_g: sol.objective_g + start_g,
-            dp_fuel_g: dp.fuel_g,
+            schedule_fuel_g: sch.fuel_g,
             relaxation_gap: sol.relaxation_gap,
+            polish_soc_shift: sol.polish_soc_shift,
+            polish_violation: sol.polish_violation,
+            soc_tracking_max,
             fit_max_abs_g: errs.max_abs_w,
             fit_rms_g: errs.rms_w,
+            component_fits: ComponentFits::of(model, tables, &sch.engine_on),
             iterations: sol.iterations,
             solve_s: sol.solve_s,
         },

@@ -211,6 +211,16 @@ impl CandidateTable {
 }
 
 impl PreparedStep {
+    /// Rear motor speed in this step [rad/s].
+    pub fn em_radps(&self) -> f64 {
+        self.em_radps
+    }
+
+    /// ISG speed when the engine runs in this step [rad/s].
+    pub fn isg_radps(&self) -> f64 {
+        self.isg_radps
+    }
+
     /// Combines the rear level `i1` and ISG level `i2` with the engine state, or
     /// `None` when a limit is violated.
     pub fn combine(&self, engine_on: bool, i1: usize, i2: usize) -> Option<OperatingPoint> {

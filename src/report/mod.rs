@@ -305,11 +305,18 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         md.push_str(
             "A second, independent optimum for the continuous decisions: the engine on/off \
              schedule fixed to the DP's, the split solved as a second-order cone programme \
-             (clarabel) on convex quadratic fits of each step's candidates, its solution run \
-             on the true model (`emsbench convex`). *Gap* is its corrected fuel against the \
-             DP's; *objective* is the convex model's own optimum; *cone slack* the largest \
-             relative slack of the battery-loss cone (0 = tight).\n\n",
+             (clarabel) on each step's candidates' lower convex hull, its solution run on the \
+             true model by following its SoC path (`emsbench convex`). *Gap* is its corrected \
+             fuel against the DP's; *objective* is the convex model's own optimum (below the \
+             DP's by the continuous split: the DP's SoC grid error); *cone slack* the largest \
+             slack of the battery-loss cone relative to the step's loss (0 = tight); \
+             *tracking* the largest SoC distance of the true-model run from the programme's \
+             path.\n\n",
         );
+        let e = |x: Option<f64>| {
+            x.filter(|v| v.is_finite())
+                .map_or("—".into(), |v| format!("{v:.1e}"))
+        };
         let head: Vec<String> = [
             "cycle",
             "status",
@@ -318,7 +325,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
             "gap %",
             "objective g",
             "cone slack",
-            "fit max g",
+            "tracking",
             "iterations",
             "solve s",
         ]
@@ -335,10 +342,52 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                     f(x.fuel_corrected_g, 1),
                     signed(x.gap_pct, 3),
                     f(x.objective_g, 1),
-                    x.relaxation_gap.map_or("—".into(), |v| format!("{v:.1e}")),
-                    f(x.fit_max_abs_g, 3),
+                    e(x.relaxation_gap),
+                    e(x.soc_tracking_max),
                     x.iterations.map_or("—".into(), |n| n.to_string()),
                     f(x.solve_s, 2),
+                ]
+            })
+            .collect();
+        table(&mut md, &head, &rows);
+        md.push_str(
+            "Component maps as convex quadratics (Murgovski et al. 2012), fitted with faer \
+             at every step's speeds of the DP's schedule: engine fuel power against engine \
+             power (engine-on steps), rear motor and ISG electrical against mechanical power. \
+             Largest and RMS error against the maps in W, and the largest relative to the \
+             map's scale; *hull fit* is the largest error of a quadratic fitted to a step's \
+             hull vertices (the smooth fuel model of `--fuel-model quadratic`), in g per \
+             step.\n\n",
+        );
+        let head: Vec<String> = [
+            "cycle",
+            "engine max W",
+            "engine RMS W",
+            "motor max W",
+            "motor RMS W",
+            "motor max rel",
+            "ISG max W",
+            "ISG RMS W",
+            "ISG max rel",
+            "hull fit max g",
+        ]
+        .map(String::from)
+        .to_vec();
+        let rows: Vec<Vec<String>> = r
+            .convex
+            .iter()
+            .map(|x| {
+                vec![
+                    md_escape(&x.cycle),
+                    f(x.engine_fit_max_w, 2),
+                    f(x.engine_fit_rms_w, 2),
+                    f(x.motor_fit_max_w, 2),
+                    f(x.motor_fit_rms_w, 2),
+                    e(x.motor_fit_max_rel),
+                    f(x.isg_fit_max_w, 2),
+                    f(x.isg_fit_rms_w, 2),
+                    e(x.isg_fit_max_rel),
+                    f(x.fit_max_abs_g, 3),
                 ]
             })
             .collect();
