@@ -291,39 +291,55 @@ impl Scratch {
     }
 }
 
-/// One engine block of a step's candidates as the inner loop reads them: ascending
-/// power, `..split` charging (`P < 0`), `split..` discharging.
+/// One engine block of a step's candidates as the inner loop reads them:
+/// ascending power (charging, `P < 0`, first), padded to a multiple of [`LANES`]
+/// (see [`Padded`]).
 #[derive(Clone, Copy)]
 struct Run<'a> {
     fuel_g: &'a [f64],
     power_w: &'a [f64],
-    split: usize,
 }
 
-impl<'a> Run<'a> {
-    fn blocks(
-        fuel_g: &'a [f64],
-        power_w: &'a [f64],
-        n_off: usize,
-        off_split: usize,
-        on_split: usize,
-    ) -> [Run<'a>; 2] {
-        [
-            Run {
-                fuel_g: &fuel_g[..n_off],
-                power_w: &power_w[..n_off],
-                split: off_split,
-            },
-            Run {
-                fuel_g: &fuel_g[n_off..],
-                power_w: &power_w[n_off..],
-                split: on_split - n_off,
-            },
-        ]
+/// Candidates per vector of the inner loop.
+const LANES: usize = 8;
+
+/// A stage's two engine blocks, each padded to a multiple of [`LANES`] by
+/// repeating its last candidate: a duplicate lands where the original does and
+/// cannot change a minimum, and the inner loop then runs in whole vectors with
+/// no scalar remainder. Buffers are reused from stage to stage.
+#[derive(Default)]
+struct Padded {
+    fuel_g: [Vec<f64>; 2],
+    power_w: [Vec<f64>; 2],
+}
+
+impl Padded {
+    fn fill(&mut self, fuel_g: &[f64], power_w: &[f64], n_off: usize) {
+        for (b, range) in [(0, 0..n_off), (1, n_off..fuel_g.len())] {
+            let (f, p) = (&mut self.fuel_g[b], &mut self.power_w[b]);
+            f.clear();
+            p.clear();
+            f.extend_from_slice(&fuel_g[range.clone()]);
+            p.extend_from_slice(&power_w[range]);
+            if let (Some(&lf), Some(&lp)) = (f.last(), p.last()) {
+                let padded = f.len().div_ceil(LANES) * LANES;
+                f.resize(padded, lf);
+                p.resize(padded, lp);
+            }
+        }
     }
 
+    fn runs(&self) -> [Run<'_>; 2] {
+        [0, 1].map(|b| Run {
+            fuel_g: &self.fuel_g[b],
+            power_w: &self.power_w[b],
+        })
+    }
+}
+
+impl Run<'_> {
     /// Least `fuel + J(next SoC)` over the run from grid point `j`. Sorted by
-    /// power, the candidates the battery rejects sit at the ends of each half, so
+    /// power, the candidates the battery rejects sit at the ends of the run, so
     /// the loop is straight-line with predictable branches.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -337,7 +353,7 @@ impl<'a> Run<'a> {
         node: Option<(f64, f64)>,
         scratch: &mut Scratch,
     ) -> f64 {
-        let (s, voc) = (g.soc[j], g.voc[j]);
+        let (s, voc, r_chg, r_dis) = (g.soc[j], g.voc[j], g.r_chg[j], g.r_dis[j]);
         let mut best = f64::INFINITY;
         let Scratch {
             next,
@@ -345,67 +361,69 @@ impl<'a> Run<'a> {
             edge,
             cost,
         } = scratch;
+        let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
         // Two passes per batch: the battery transition for a batch of candidates
-        // (straight-line arithmetic the compiler vectorises), then the
-        // interpolation lookups.
-        for (lo, hi, r) in [
-            (0, self.split, g.r_chg[j]),
-            (self.split, self.fuel_g.len(), g.r_dis[j]),
-        ] {
-            let mut start = lo;
-            while start < hi {
-                let end = (start + BATCH).min(hi);
-                let pw = &self.power_w[start..end];
-                for ((n, a), &pw) in next.iter_mut().zip(allowed.iter_mut()).zip(pw) {
-                    let (_, s1, ok) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
-                    *n = s1;
-                    *a = ok;
+        // (whole vectors of straight-line arithmetic, the resistance chosen by the
+        // power's sign lane by lane), then the interpolation lookups.
+        for (pw, fuel) in self.power_w.chunks(BATCH).zip(self.fuel_g.chunks(BATCH)) {
+            let n = pw.len();
+            for ((n8, a8), p8) in next[..n]
+                .chunks_mut(LANES)
+                .zip(allowed[..n].chunks_mut(LANES))
+                .zip(pw.chunks(LANES))
+            {
+                for ((nx, ok), &pw) in n8.iter_mut().zip(a8.iter_mut()).zip(p8) {
+                    let r = if pw < 0.0 { r_chg } else { r_dis };
+                    let (_, s1, a) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
+                    *nx = s1;
+                    *ok = a;
                 }
-                // Lookups without branches: a cell with an infinite end is
-                // masked (its arithmetic done on zeros, so no NaN arises) and
-                // settled afterwards by `interp_edge`, rarely needed.
-                let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
-                let fuel = &self.fuel_g[start..end];
-                let n = fuel.len();
-                let done = if SIMD {
-                    lookups_simd(
-                        g,
-                        lo_j,
-                        hi_j,
-                        &next[..n],
-                        &allowed[..n],
-                        fuel,
-                        &mut edge[..n],
-                        &mut cost[..n],
-                    )
-                } else {
-                    0
-                };
-                lookups(
-                    g,
-                    lo_j,
-                    hi_j,
-                    &next[done..n],
-                    &allowed[done..n],
-                    &fuel[done..],
-                    &mut edge[done..n],
-                    &mut cost[done..n],
-                );
-                for l in 0..fuel.len() {
-                    if edge[l] {
-                        let (i, w) = g.locate(next[l]);
-                        let (a, b) = (jn[i], jn[i + 1]);
-                        cost[l] = fuel[l] + g.interp_edge(a, b, i, w, next[l], node);
-                    }
-                    // NaN-free by construction (finite fuel plus a finite or +∞
-                    // cost-to-go; +∞ never meets −∞), so `<` picks the minimum
-                    // `total_cmp` would, without its integer detour in this loop.
-                    debug_assert!(!cost[l].is_nan());
-                    if cost[l] < best {
-                        best = cost[l];
-                    }
+            }
+            // Lookups without branches: a cell with an infinite end is masked (its
+            // arithmetic done on zeros, so no NaN arises) and settled afterwards
+            // by `interp_edge`, rarely needed.
+            let settle = |l: usize, best: &mut f64| {
+                let (i, w) = g.locate(next[l]);
+                let c = fuel[l] + g.interp_edge(jn[i], jn[i + 1], i, w, next[l], node);
+                if c < *best {
+                    *best = c;
                 }
-                start = end;
+            };
+            let done = if SIMD {
+                let (done, least, mut edges) =
+                    lookups_simd(g, lo_j, hi_j, &next[..n], &allowed[..n], fuel);
+                if least < best {
+                    best = least;
+                }
+                while edges != 0 {
+                    settle(edges.trailing_zeros() as usize, &mut best);
+                    edges &= edges - 1;
+                }
+                done
+            } else {
+                0
+            };
+            lookups(
+                g,
+                lo_j,
+                hi_j,
+                &next[done..n],
+                &allowed[done..n],
+                &fuel[done..],
+                &mut edge[done..n],
+                &mut cost[done..n],
+            );
+            for l in done..n {
+                if edge[l] {
+                    settle(l, &mut best);
+                }
+                // NaN-free by construction (finite fuel plus a finite or +∞
+                // cost-to-go; +∞ never meets −∞), so `<` picks the minimum
+                // `total_cmp` would, without its integer detour in this loop.
+                debug_assert!(!cost[l].is_nan());
+                if cost[l] < best {
+                    best = cost[l];
+                }
             }
         }
         best
@@ -554,12 +572,14 @@ fn lookups(
     }
 }
 
-/// [`lookups`] eight candidates at a time with AVX-512 gathers; returns how many
-/// candidates it did (a multiple of 8), leaving the rest to [`lookups`]. Every
-/// operation is the scalar one lane-wise (truncating conversion, separate multiply
-/// and add), so the results are the same bits.
+/// [`lookups`] and the minimum, eight candidates at a time with AVX-512
+/// gathers. Returns how many candidates it did (a multiple of 8, leaving the rest
+/// to [`lookups`]), the least cost among them (`+∞` for an edge cell), and a bit
+/// mask of the allowed candidates whose cell has an infinite end (to settle with
+/// [`Grid::interp_edge`]). Every operation is the scalar one lane-wise (truncating
+/// conversion, separate multiply and add) and the minimum of NaN-free values does
+/// not depend on their order, so the result is the same bits.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn lookups_simd(
     g: &Grid,
     lo: &[f64],
@@ -567,28 +587,26 @@ fn lookups_simd(
     next: &[f64],
     allowed: &[bool],
     fuel: &[f64],
-    edge: &mut [bool],
-    cost: &mut [f64],
-) -> usize {
+) -> (usize, f64, u64) {
     #[cfg(target_arch = "x86_64")]
     {
         // SAFETY: called only with SIMD = true, i.e. from `Stage::fill_avx512`,
         // which runs only when `simd_available()` found AVX-512F/DQ on this CPU.
         #[allow(unsafe_code)]
         unsafe {
-            lookups_avx512(g, lo, hi, next, allowed, fuel, edge, cost)
+            lookups_avx512(g, lo, hi, next, allowed, fuel)
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (g, lo, hi, next, allowed, fuel, edge, cost);
-        0
+        let _ = (g, lo, hi, next, allowed, fuel);
+        (0, f64::INFINITY, 0)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq")]
-#[allow(unsafe_code, clippy::too_many_arguments)]
+#[allow(unsafe_code)]
 unsafe fn lookups_avx512(
     g: &Grid,
     lo: &[f64],
@@ -596,16 +614,10 @@ unsafe fn lookups_avx512(
     next: &[f64],
     allowed: &[bool],
     fuel: &[f64],
-    edge: &mut [bool],
-    cost: &mut [f64],
-) -> usize {
+) -> (usize, f64, u64) {
     use std::arch::x86_64::*;
-    let n = fuel
-        .len()
-        .min(next.len())
-        .min(allowed.len())
-        .min(edge.len())
-        .min(cost.len());
+    // At most 64 candidates, so that the edge mask fits a u64.
+    let n = fuel.len().min(next.len()).min(allowed.len()).min(64);
     let last = lo.len().min(hi.len()) - 1;
     let (vmin, vinv) = (_mm512_set1_pd(g.min), _mm512_set1_pd(g.inv_step));
     let (zero, one, inf) = (
@@ -614,10 +626,12 @@ unsafe fn lookups_avx512(
         _mm512_set1_pd(f64::INFINITY),
     );
     let vlast = _mm512_set1_epi64(last as i64);
+    let mut least = inf;
+    let mut edges: u64 = 0;
     let mut l = 0;
     while l + 8 <= n {
-        // SAFETY: l + 8 ≤ n bounds every load and store below; the gather indices
-        // are clamped to `last`, inside both `lo` and `hi`.
+        // SAFETY: l + 8 ≤ n bounds every load below; the gather indices are
+        // clamped to `last`, inside both `lo` and `hi`.
         let (s1, f) = unsafe {
             (
                 _mm512_loadu_pd(next.as_ptr().add(l)),
@@ -648,14 +662,11 @@ unsafe fn lookups_avx512(
             ok |= u8::from(allowed[l + t]) << t;
         }
         let c = _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v));
-        unsafe { _mm512_storeu_pd(cost.as_mut_ptr().add(l), c) };
-        let e = ok & !finite;
-        for t in 0..8 {
-            edge[l + t] = (e >> t) & 1 == 1;
-        }
+        least = _mm512_min_pd(least, c);
+        edges |= u64::from(ok & !finite) << l;
         l += 8;
     }
-    l
+    (l, _mm512_reduce_min_pd(least), edges)
 }
 
 /// One backward stage's inputs, shared by the tasks that fill its grid points.
@@ -823,6 +834,7 @@ fn solve_in_pool(
     let mut jc = vec![0f64; states * m];
     let mut pruned_stages = 0usize;
     let simd = settings.simd && simd_available();
+    let (mut padded_full, mut padded_pareto) = (Padded::default(), Padded::default());
     for k in (0..n).rev() {
         let st = &p.steps[k];
         let kappa = p.battery.soc_per_amp(st.dt_s);
@@ -837,9 +849,10 @@ fn solve_in_pool(
         let prune =
             settings.prune && non_increasing(jn_off, nodes[0]) && non_increasing(jn_on, nodes[1]);
         pruned_stages += usize::from(prune);
-        let full = Run::blocks(&st.fuel_g, &st.power_w, st.n_off, st.off_split, st.on_split);
+        padded_full.fill(&st.fuel_g, &st.power_w, st.n_off);
         let pa = &st.pareto;
-        let pareto = Run::blocks(&pa.fuel_g, &pa.power_w, pa.n_off, pa.off_split, pa.on_split);
+        padded_pareto.fill(&pa.fuel_g, &pa.power_w, pa.n_off);
+        let (full, pareto) = (padded_full.runs(), padded_pareto.runs());
         let stage = Stage {
             p,
             g: &g,
