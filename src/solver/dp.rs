@@ -354,7 +354,11 @@ impl Run<'_> {
         scratch: &mut Scratch,
     ) -> f64 {
         let (s, voc, r_chg, r_dis) = (g.soc[j], g.voc[j], g.r_chg[j], g.r_dis[j]);
-        let mut best = f64::INFINITY;
+        let (mut best, done) = if SIMD {
+            block_simd(p, g, j, kappa, self, jn, node)
+        } else {
+            (f64::INFINITY, 0)
+        };
         let Scratch {
             next,
             allowed,
@@ -362,60 +366,36 @@ impl Run<'_> {
             cost,
         } = scratch;
         let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
-        // Two passes per batch: the battery transition for a batch of candidates
-        // (whole vectors of straight-line arithmetic, the resistance chosen by the
-        // power's sign lane by lane), then the interpolation lookups.
-        for (pw, fuel) in self.power_w.chunks(BATCH).zip(self.fuel_g.chunks(BATCH)) {
+        // The portable loop (and the remainder of the vector kernel): two passes
+        // per batch, the battery transition for a batch of candidates (straight-
+        // line arithmetic, the resistance chosen by the power's sign), then the
+        // interpolation lookups.
+        let (power_w, fuel_g) = (&self.power_w[done..], &self.fuel_g[done..]);
+        for (pw, fuel) in power_w.chunks(BATCH).zip(fuel_g.chunks(BATCH)) {
             let n = pw.len();
-            for ((n8, a8), p8) in next[..n]
-                .chunks_mut(LANES)
-                .zip(allowed[..n].chunks_mut(LANES))
-                .zip(pw.chunks(LANES))
-            {
-                for ((nx, ok), &pw) in n8.iter_mut().zip(a8.iter_mut()).zip(p8) {
-                    let r = if pw < 0.0 { r_chg } else { r_dis };
-                    let (_, s1, a) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
-                    *nx = s1;
-                    *ok = a;
-                }
+            for ((nx, ok), &pw) in next[..n].iter_mut().zip(allowed[..n].iter_mut()).zip(pw) {
+                let r = if pw < 0.0 { r_chg } else { r_dis };
+                let (_, s1, a) = p.battery.transition_unchecked(s, voc, r, pw, kappa);
+                *nx = s1;
+                *ok = a;
             }
             // Lookups without branches: a cell with an infinite end is masked (its
             // arithmetic done on zeros, so no NaN arises) and settled afterwards
             // by `interp_edge`, rarely needed.
-            let settle = |l: usize, best: &mut f64| {
-                let (i, w) = g.locate(next[l]);
-                let c = fuel[l] + g.interp_edge(jn[i], jn[i + 1], i, w, next[l], node);
-                if c < *best {
-                    *best = c;
-                }
-            };
-            let done = if SIMD {
-                let (done, least, mut edges) =
-                    lookups_simd(g, lo_j, hi_j, &next[..n], &allowed[..n], fuel);
-                if least < best {
-                    best = least;
-                }
-                while edges != 0 {
-                    settle(edges.trailing_zeros() as usize, &mut best);
-                    edges &= edges - 1;
-                }
-                done
-            } else {
-                0
-            };
             lookups(
                 g,
                 lo_j,
                 hi_j,
-                &next[done..n],
-                &allowed[done..n],
-                &fuel[done..],
-                &mut edge[done..n],
-                &mut cost[done..n],
+                &next[..n],
+                &allowed[..n],
+                fuel,
+                &mut edge[..n],
+                &mut cost[..n],
             );
-            for l in done..n {
+            for l in 0..n {
                 if edge[l] {
-                    settle(l, &mut best);
+                    let (i, w) = g.locate(next[l]);
+                    cost[l] = fuel[l] + g.interp_edge(jn[i], jn[i + 1], i, w, next[l], node);
                 }
                 // NaN-free by construction (finite fuel plus a finite or +∞
                 // cost-to-go; +∞ never meets −∞), so `<` picks the minimum
@@ -572,101 +552,139 @@ fn lookups(
     }
 }
 
-/// [`lookups`] and the minimum, eight candidates at a time with AVX-512
-/// gathers. Returns how many candidates it did (a multiple of 8, leaving the rest
-/// to [`lookups`]), the least cost among them (`+∞` for an edge cell), and a bit
-/// mask of the allowed candidates whose cell has an infinite end (to settle with
-/// [`Grid::interp_edge`]). Every operation is the scalar one lane-wise (truncating
-/// conversion, separate multiply and add) and the minimum of NaN-free values does
-/// not depend on their order, so the result is the same bits.
+/// The whole of [`Run::best`] for whole vectors of eight candidates with AVX-512:
+/// the battery transition, the lookups and the minimum in registers. Returns the
+/// least cost and how many candidates it did (a multiple of 8; the portable loop
+/// does the rest). Every operation is the portable one lane-wise, in the same
+/// order (no fused multiply-add; truncating conversion; `x ≥ −c` for `−x ≤ c`,
+/// the same for every non-NaN `x`), and the minimum of NaN-free values does not
+/// depend on their order, so the result is the same bits (tested).
 #[inline(always)]
-fn lookups_simd(
+fn block_simd(
+    p: &Problem,
     g: &Grid,
-    lo: &[f64],
-    hi: &[f64],
-    next: &[f64],
-    allowed: &[bool],
-    fuel: &[f64],
-) -> (usize, f64, u64) {
+    j: usize,
+    kappa: f64,
+    run: &Run,
+    jn: &[f64],
+    node: Option<(f64, f64)>,
+) -> (f64, usize) {
     #[cfg(target_arch = "x86_64")]
     {
         // SAFETY: called only with SIMD = true, i.e. from `Stage::fill_avx512`,
         // which runs only when `simd_available()` found AVX-512F/DQ on this CPU.
         #[allow(unsafe_code)]
         unsafe {
-            lookups_avx512(g, lo, hi, next, allowed, fuel)
+            block_avx512(p, g, j, kappa, run, jn, node)
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (g, lo, hi, next, allowed, fuel);
-        (0, f64::INFINITY, 0)
+        let _ = (p, g, j, kappa, run, jn, node);
+        (f64::INFINITY, 0)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq")]
 #[allow(unsafe_code)]
-unsafe fn lookups_avx512(
+unsafe fn block_avx512(
+    p: &Problem,
     g: &Grid,
-    lo: &[f64],
-    hi: &[f64],
-    next: &[f64],
-    allowed: &[bool],
-    fuel: &[f64],
-) -> (usize, f64, u64) {
+    j: usize,
+    kappa: f64,
+    run: &Run,
+    jn: &[f64],
+    node: Option<(f64, f64)>,
+) -> (f64, usize) {
     use std::arch::x86_64::*;
-    // At most 64 candidates, so that the edge mask fits a u64.
-    let n = fuel.len().min(next.len()).min(allowed.len()).min(64);
-    let last = lo.len().min(hi.len()) - 1;
-    let (vmin, vinv) = (_mm512_set1_pd(g.min), _mm512_set1_pd(g.inv_step));
-    let (zero, one, inf) = (
+    let b = &p.battery;
+    let n = run.power_w.len().min(run.fuel_g.len());
+    let last = jn.len() - 2;
+    let (lo, hi) = (&jn[..=last], &jn[1..]);
+    let set = |v: f64| _mm512_set1_pd(v);
+    let voc_v = g.voc[j];
+    let (soc, voc, vv) = (set(g.soc[j]), set(voc_v), set(voc_v * voc_v));
+    let (r_chg, r_dis, k) = (set(g.r_chg[j]), set(g.r_dis[j]), set(kappa));
+    let (i_dis, i_chg) = (
+        set(b.current_max_discharge_a),
+        set(-b.current_max_charge_a),
+    );
+    let (s_min, s_max) = (set(b.soc_min), set(b.soc_max));
+    let (vmin, vinv) = (set(g.min), set(g.inv_step));
+    let (zero, one, two, four, inf) = (
         _mm512_setzero_pd(),
-        _mm512_set1_pd(1.0),
-        _mm512_set1_pd(f64::INFINITY),
+        set(1.0),
+        set(2.0),
+        set(4.0),
+        set(f64::INFINITY),
     );
     let vlast = _mm512_set1_epi64(last as i64);
     let mut least = inf;
-    let mut edges: u64 = 0;
+    let mut edge_best = f64::INFINITY;
     let mut l = 0;
     while l + 8 <= n {
-        // SAFETY: l + 8 ≤ n bounds every load below; the gather indices are
-        // clamped to `last`, inside both `lo` and `hi`.
-        let (s1, f) = unsafe {
+        // SAFETY: l + 8 ≤ n bounds the loads; the gather indices are clamped to
+        // `last`, inside both `lo` and `hi`.
+        let (pw, f) = unsafe {
             (
-                _mm512_loadu_pd(next.as_ptr().add(l)),
-                _mm512_loadu_pd(fuel.as_ptr().add(l)),
+                _mm512_loadu_pd(run.power_w.as_ptr().add(l)),
+                _mm512_loadu_pd(run.fuel_g.as_ptr().add(l)),
             )
         };
+        // The battery transition (`Battery::transition_unchecked`).
+        let charging = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(pw, zero);
+        let r = _mm512_mask_blend_pd(charging, r_dis, r_chg);
+        let disc = _mm512_sub_pd(vv, _mm512_mul_pd(_mm512_mul_pd(four, r), pw));
+        let root = _mm512_sqrt_pd(_mm512_max_pd(disc, zero));
+        let i = _mm512_div_pd(_mm512_mul_pd(two, pw), _mm512_add_pd(voc, root));
+        let s1 = _mm512_sub_pd(soc, _mm512_mul_pd(i, k));
+        let ok = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(disc, zero)
+            & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(i, i_dis)
+            & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(i, i_chg)
+            & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(s1, s_min)
+            & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(s1, s_max);
+        // The lookups (`lookups`).
         let x = _mm512_mul_pd(_mm512_sub_pd(s1, vmin), vinv);
-        let i = _mm512_min_epu64(_mm512_cvttpd_epu64(_mm512_max_pd(x, zero)), vlast);
+        let cell = _mm512_min_epu64(_mm512_cvttpd_epu64(_mm512_max_pd(x, zero)), vlast);
         let w = _mm512_min_pd(
-            _mm512_max_pd(_mm512_sub_pd(x, _mm512_cvtepu64_pd(i)), zero),
+            _mm512_max_pd(_mm512_sub_pd(x, _mm512_cvtepu64_pd(cell)), zero),
             one,
         );
-        let (a, b) = unsafe {
+        let (a, bb) = unsafe {
             (
-                _mm512_i64gather_pd::<8>(i, lo.as_ptr()),
-                _mm512_i64gather_pd::<8>(i, hi.as_ptr()),
+                _mm512_i64gather_pd::<8>(cell, lo.as_ptr()),
+                _mm512_i64gather_pd::<8>(cell, hi.as_ptr()),
             )
         };
         let finite =
-            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, inf) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(b, inf);
+            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, inf) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(bb, inf);
         let (a0, b0) = (
             _mm512_maskz_mov_pd(finite, a),
-            _mm512_maskz_mov_pd(finite, b),
+            _mm512_maskz_mov_pd(finite, bb),
         );
         let v = _mm512_add_pd(a0, _mm512_mul_pd(w, _mm512_sub_pd(b0, a0)));
-        let mut ok: u8 = 0;
-        for t in 0..8 {
-            ok |= u8::from(allowed[l + t]) << t;
+        least = _mm512_min_pd(least, _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v)));
+        let edges = ok & !finite;
+        if edges != 0 {
+            // A cell with an infinite end: settled by `interp_edge` (rare).
+            let mut next = [0.0; 8];
+            // SAFETY: `next` holds eight f64.
+            unsafe { _mm512_storeu_pd(next.as_mut_ptr(), s1) };
+            for (t, &s1) in next.iter().enumerate() {
+                if (edges >> t) & 1 == 1 {
+                    let (c, w) = g.locate(s1);
+                    let cost = run.fuel_g[l + t] + g.interp_edge(jn[c], jn[c + 1], c, w, s1, node);
+                    if cost < edge_best {
+                        edge_best = cost;
+                    }
+                }
+            }
         }
-        let c = _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v));
-        least = _mm512_min_pd(least, c);
-        edges |= u64::from(ok & !finite) << l;
         l += 8;
     }
-    (l, _mm512_reduce_min_pd(least), edges)
+    let best = _mm512_reduce_min_pd(least);
+    (if edge_best < best { edge_best } else { best }, l)
 }
 
 /// One backward stage's inputs, shared by the tasks that fill its grid points.
