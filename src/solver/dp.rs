@@ -701,10 +701,17 @@ struct Stage<'a> {
 }
 
 impl Stage<'_> {
-    /// Least cost of engine block `b` from grid point `j`.
+    /// Least cost of engine block `b` from grid point `j`, over its Pareto
+    /// candidates when `pareto` (see [`Run::low_side_free`]).
     #[inline(always)]
-    fn block<const SIMD: bool>(&self, b: usize, j: usize, scratch: &mut Scratch) -> f64 {
-        let run = if self.prune && self.full[b].low_side_free(self.p, self.g, j, self.kappa) {
+    fn block<const SIMD: bool>(
+        &self,
+        b: usize,
+        j: usize,
+        pareto: bool,
+        scratch: &mut Scratch,
+    ) -> f64 {
+        let run = if pareto {
             &self.pareto[b]
         } else {
             &self.full[b]
@@ -725,12 +732,23 @@ impl Stage<'_> {
     #[inline(always)]
     fn fill<const SIMD: bool>(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
         let scratch = &mut Scratch::new();
+        // Where each block may use its Pareto candidates, for the whole chunk in
+        // one straight loop (it vectorises) rather than point by point.
+        let mut pareto = [[false; CHUNK]; 2];
+        let len = off.len().min(CHUNK);
+        if self.prune {
+            for (b, flags) in pareto.iter_mut().enumerate() {
+                for (l, f) in flags[..len].iter_mut().enumerate() {
+                    *f = self.full[b].low_side_free(self.p, self.g, j0 + l, self.kappa);
+                }
+            }
+        }
         match on {
             Some(on) => {
                 for (l, (a, b)) in off.iter_mut().zip(on.iter_mut()).enumerate() {
                     let (c_off, c_on) = (
-                        self.block::<SIMD>(0, j0 + l, scratch),
-                        self.block::<SIMD>(1, j0 + l, scratch),
+                        self.block::<SIMD>(0, j0 + l, pareto[0][l], scratch),
+                        self.block::<SIMD>(1, j0 + l, pareto[1][l], scratch),
                     );
                     *a = min(c_on + self.start_fuel, c_off);
                     *b = min(c_on, c_off);
@@ -739,8 +757,8 @@ impl Stage<'_> {
             None => {
                 for (l, a) in off.iter_mut().enumerate() {
                     *a = min(
-                        self.block::<SIMD>(0, j0 + l, scratch),
-                        self.block::<SIMD>(1, j0 + l, scratch),
+                        self.block::<SIMD>(0, j0 + l, pareto[0][l], scratch),
+                        self.block::<SIMD>(1, j0 + l, pareto[1][l], scratch),
                     );
                 }
             }
