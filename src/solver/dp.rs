@@ -606,10 +606,7 @@ unsafe fn block_avx512(
     let voc_v = g.voc[j];
     let (soc, voc, vv) = (set(g.soc[j]), set(voc_v), set(voc_v * voc_v));
     let (r_chg, r_dis, k) = (set(g.r_chg[j]), set(g.r_dis[j]), set(kappa));
-    let (i_dis, i_chg) = (
-        set(b.current_max_discharge_a),
-        set(-b.current_max_charge_a),
-    );
+    let (i_dis, i_chg) = (set(b.current_max_discharge_a), set(-b.current_max_charge_a));
     let (s_min, s_max) = (set(b.soc_min), set(b.soc_max));
     let (vmin, vinv) = (set(g.min), set(g.inv_step));
     let (zero, one, two, four, inf) = (
@@ -664,7 +661,10 @@ unsafe fn block_avx512(
             _mm512_maskz_mov_pd(finite, bb),
         );
         let v = _mm512_add_pd(a0, _mm512_mul_pd(w, _mm512_sub_pd(b0, a0)));
-        least = _mm512_min_pd(least, _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v)));
+        least = _mm512_min_pd(
+            least,
+            _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v)),
+        );
         let edges = ok & !finite;
         if edges != 0 {
             // A cell with an infinite end: settled by `interp_edge` (rare).
