@@ -33,7 +33,6 @@ fn bench(c: &mut Criterion) {
     // One backward stage: a one-step problem made of WLTC 3b's step with the most
     // candidates (an engine-on acceleration), at several grid sizes. The figure
     // includes the per-solve setup (grid tables, a one-step forward pass).
-    // Both timing loops run inside the pool (see below).
     let mut g = c.benchmark_group("dp_stage");
     for &step in &[0.004, 0.002, 0.001, 0.0005] {
         let mut p = Problem::build(&model, &wltc, step).expect("feasible");
@@ -55,10 +54,7 @@ fn bench(c: &mut Criterion) {
                 format!("{} points", ((0.85 / step).round() as usize) + 1),
             );
             g.bench_with_input(id, &p, |b, p| {
-                // The timing loop runs on a pool worker: handing each short solve
-                // to the pool from outside would time a thread wake-up (50–400 µs
-                // on this VM) rather than the stage.
-                pool.install(|| b.iter(|| solve_dp(p, &settings, &|_| {}).cost_to_go_g))
+                b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).cost_to_go_g))
             });
         }
     }
@@ -77,7 +73,7 @@ fn bench(c: &mut Criterion) {
         g.bench_with_input(
             BenchmarkId::new(format!("threads{threads}"), "wltc3b_0.1%"),
             &p,
-            |b, p| pool.install(|| b.iter(|| solve_dp(p, &settings, &|_| {}).fuel_g)),
+            |b, p| b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).fuel_g)),
         );
     }
     g.finish();
