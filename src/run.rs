@@ -443,30 +443,23 @@ fn convex_row(
             row.polish_violation = Some(cc.polish_violation);
             row.soc_tracking_max = Some(cc.soc_tracking_max);
             row.fit_max_abs_g = Some(cc.fit_max_abs_g);
+            // A component with no fit (never at speed) has no error to show.
+            let figures = |e: &crate::convex::fit::FitErrors| {
+                let some = |v: f64| (e.fits > 0).then_some(v);
+                (some(e.max_abs_w), some(e.rms_w), some(e.max_rel))
+            };
             let c = &cc.component_fits;
             (
                 row.engine_fit_max_w,
                 row.engine_fit_rms_w,
                 row.engine_fit_max_rel,
-            ) = (
-                Some(c.engine.max_abs_w),
-                Some(c.engine.rms_w),
-                Some(c.engine.max_rel),
-            );
+            ) = figures(&c.engine);
             (
                 row.motor_fit_max_w,
                 row.motor_fit_rms_w,
                 row.motor_fit_max_rel,
-            ) = (
-                Some(c.motor.max_abs_w),
-                Some(c.motor.rms_w),
-                Some(c.motor.max_rel),
-            );
-            (row.isg_fit_max_w, row.isg_fit_rms_w, row.isg_fit_max_rel) = (
-                Some(c.isg.max_abs_w),
-                Some(c.isg.rms_w),
-                Some(c.isg.max_rel),
-            );
+            ) = figures(&c.motor);
+            (row.isg_fit_max_w, row.isg_fit_rms_w, row.isg_fit_max_rel) = figures(&c.isg);
             row.iterations = Some(cc.iterations);
             row.solve_s = Some(cc.solve_s);
         }

@@ -1,8 +1,9 @@
 //! The convex cross-check: the continuous power split on a fixed engine on/off
-//! schedule as a second-order cone programme ([`socp`], clarabel), with convex
-//! quadratic models fitted by least squares ([`fit`], faer), and its solution
-//! evaluated on the true model (a forward simulation that follows the
-//! programme's battery power with the candidates of the scheduled engine state).
+//! schedule as a second-order cone programme ([`socp`], clarabel) on each
+//! step's candidates' lower convex hull (or a convex quadratic fitted to it), its
+//! solution evaluated on the true model (a forward simulation that follows the
+//! programme's SoC path with the candidates of the scheduled engine state), and
+//! the component maps' convex quadratic fits ([`fit`], faer) with their errors.
 
 pub mod fit;
 pub mod socp;
@@ -111,7 +112,8 @@ pub struct CrossCheck {
     pub soc_final: f64,
     /// The convex model's fuel, start fuel of the schedule included [g].
     pub objective_g: f64,
-    /// The schedule's own fuel (its source's run) [g].
+    /// The schedule's own fuel (its source's run, corrected for the final SoC;
+    /// the DP's fuel for the DP) [g].
     pub schedule_fuel_g: f64,
     /// Largest slack of the loss cone at the solver's point, relative to the
     /// step's loss.
@@ -145,7 +147,8 @@ pub struct Schedule {
     pub soc: Vec<f64>,
     /// Terminal power per step [W].
     pub power_w: Vec<f64>,
-    /// The reference's fuel [g].
+    /// The source's fuel corrected for the final SoC [g] (for the DP, its fuel:
+    /// it ends on the target).
     pub fuel_g: f64,
 }
 

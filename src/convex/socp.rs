@@ -20,7 +20,7 @@
 //! Then
 //!
 //! ```text
-//! min  Σ m_k(P_k)
+//! min  Σ m_k(P_k) − ε·SoC_N                  (ε: see FINAL_CHARGE_VALUE_G_PER_KJ)
 //! s.t. P_k ≤ C_k − (R_k/V_k²)·C_k²            (battery loss; a rotated cone)
 //!      SoC_{k+1} = SoC_k − C_k·Δt_k / (3600·Q·V_k)
 //!      SoC_min ≤ SoC_k ≤ SoC_max,  SoC_N ≥ SoC_final

@@ -366,8 +366,8 @@ impl Run<'_> {
             cost,
         } = scratch;
         let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
-        // The portable loop (and the remainder of the vector kernel): two passes
-        // per batch, the battery transition for a batch of candidates (straight-
+        // The portable loop (and any remainder of the vector kernel; the padded
+        // blocks leave none): two passes per batch, the battery transition for a batch of candidates (straight-
         // line arithmetic, the resistance chosen by the power's sign), then the
         // interpolation lookups.
         let (power_w, fuel_g) = (&self.power_w[done..], &self.fuel_g[done..]);
@@ -573,6 +573,7 @@ fn block_simd(
     {
         // SAFETY: called only with SIMD = true, i.e. from `Stage::fill_avx512`,
         // which runs only when `simd_available()` found AVX-512F/DQ on this CPU.
+        debug_assert!(simd_available());
         #[allow(unsafe_code)]
         unsafe {
             block_avx512(p, g, j, kappa, run, jn, node)
@@ -765,9 +766,9 @@ impl Stage<'_> {
         }
     }
 
-    /// The same code compiled for AVX-512 (the batched battery transition and the
-    /// lookups vectorise 8 wide). IEEE arithmetic without fused operations gives the
-    /// same bits as the portable build.
+    /// The fill compiled for AVX-512, with [`block_avx512`] as the inner loop
+    /// (the same operations lane for lane as the portable build, so the same
+    /// bits).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
     fn fill_avx512(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
