@@ -1136,9 +1136,9 @@ fn convex(a: &ConvexArgs) -> Result<()> {
     let gap = (dp.fuel_g > 0.0).then(|| 100.0 * (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g);
     println!("cycle            {}", cycle.name);
     println!(
-        "schedule         {} ({} g), fuel model {}",
+        "schedule         {} ({:.2} g), fuel model {}",
         cc.schedule,
-        format_args!("{:.2}", cc.schedule_fuel_g),
+        cc.schedule_fuel_g,
         cc.fuel_model.as_str()
     );
     println!(

@@ -2,9 +2,10 @@
 //! strategy's schedule it improves on the strategy and stays above the DP.
 
 use emsbench::convex::{cross_check, socp::ConvexStatus, socp::FuelModel, Schedule};
-use emsbench::model::Model;
+use emsbench::cycle::DriveCycle;
+use emsbench::model::{CandidateTable, Model};
 use emsbench::sim::{self, SimOptions};
-use emsbench::solver::{self, grid_tolerance, DpSettings, Problem};
+use emsbench::solver::{self, grid_tolerance, DpSettings, DpSolution, Problem};
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::{cycle, vehicle::Vehicle};
 
@@ -15,15 +16,23 @@ const TIGHT: f64 = 1e-6;
 /// Bound violation allowed to the polished (tight) point: rounding only.
 const POLISH_TOL: f64 = 1e-9;
 
-#[test]
-fn convex_split_on_the_dp_schedule_matches_the_dp() {
+/// The DP's SoC grid spacing in these tests.
+const STEP: f64 = 0.001;
+
+/// trip7 (beyond the electric range, so the SoC target binds and the split
+/// matters), its candidate tables and its DP solution.
+fn trip7() -> (Model, DriveCycle, Vec<CandidateTable>, DpSolution) {
     let model = Model::new(Vehicle::builtin());
-    // Beyond the electric range, so the SoC target binds and the split matters.
     let trip = cycle::resolve("trip7").unwrap();
     let tables = model.tables(&trip).unwrap();
-    let step = 0.001;
-    let p = Problem::from_tables(&model, &trip, &tables, step);
+    let p = Problem::from_tables(&model, &trip, &tables, STEP);
     let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {});
+    (model, trip, tables, dp)
+}
+
+#[test]
+fn convex_split_on_the_dp_schedule_matches_the_dp() {
+    let (model, trip, tables, dp) = trip7();
     let schedule = Schedule::from_dp(&dp, &tables).unwrap();
     let (cc, sol, run) = cross_check(&model, &trip, &tables, &schedule, FuelModel::Hull).unwrap();
     assert_eq!(cc.status, ConvexStatus::Solved);
@@ -35,11 +44,11 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
         dp.fuel_g
     );
     // DP ≤ every strategy on the same model, up to the DP's grid error.
-    assert!(rel >= -grid_tolerance(step), "{rel}");
+    assert!(rel >= -grid_tolerance(STEP), "{rel}");
     // The programme's own optimum: no worse than the DP's (continuous split on
     // the exact hull), up to the grid error.
     assert!(
-        cc.objective_g <= dp.fuel_g * (1.0 + grid_tolerance(step)),
+        cc.objective_g <= dp.fuel_g * (1.0 + grid_tolerance(STEP)),
         "{cc:?}"
     );
     // The loss cone is tight at the optimum; the polished point is feasible;
@@ -65,12 +74,7 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
 
 #[test]
 fn convex_split_on_the_rule_schedule_lies_between_the_dp_and_the_rule() {
-    let model = Model::new(Vehicle::builtin());
-    let trip = cycle::resolve("trip7").unwrap();
-    let tables = model.tables(&trip).unwrap();
-    let step = 0.001;
-    let p = Problem::from_tables(&model, &trip, &tables, step);
-    let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {});
+    let (model, trip, tables, dp) = trip7();
     let mut rule = strategy::build("rule-cdcs", &StrategySettings::default(), None).unwrap();
     let run = sim::simulate_tables(
         &model,
@@ -91,7 +95,7 @@ fn convex_split_on_the_rule_schedule_lies_between_the_dp_and_the_rule() {
         // rule's own split, no better than the DP's optimum.
         assert!(cc.fuel_corrected_g <= rule_g, "{cc:?} vs rule {rule_g}");
         assert!(
-            cc.fuel_corrected_g >= dp.fuel_g * (1.0 - grid_tolerance(step)),
+            cc.fuel_corrected_g >= dp.fuel_g * (1.0 - grid_tolerance(STEP)),
             "{cc:?} vs DP {}",
             dp.fuel_g
         );

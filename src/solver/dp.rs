@@ -394,8 +394,8 @@ impl Run<'_> {
             );
             for l in 0..n {
                 if edge[l] {
-                    let (i, w) = g.locate(next[l]);
-                    cost[l] = fuel[l] + g.interp_edge(jn[i], jn[i + 1], i, w, next[l], node);
+                    // A cell with an infinite end: `interp` settles it.
+                    cost[l] = fuel[l] + g.interp(jn, next[l], node);
                 }
                 // NaN-free by construction (finite fuel plus a finite or +∞
                 // cost-to-go; +∞ never meets −∞), so `<` picks the minimum
@@ -674,8 +674,7 @@ unsafe fn block_avx512(
             unsafe { _mm512_storeu_pd(next.as_mut_ptr(), s1) };
             for (t, &s1) in next.iter().enumerate() {
                 if (edges >> t) & 1 == 1 {
-                    let (c, w) = g.locate(s1);
-                    let cost = run.fuel_g[l + t] + g.interp_edge(jn[c], jn[c + 1], c, w, s1, node);
+                    let cost = run.fuel_g[l + t] + g.interp(jn, s1, node);
                     if cost < edge_best {
                         edge_best = cost;
                     }
