@@ -38,7 +38,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::problem::Problem;
+use super::problem::{Problem, SolverStep};
 use crate::vehicle::battery::current_a;
 
 /// Grid points per parallel task.
@@ -54,7 +54,10 @@ pub fn grid_tolerance(soc_step: f64) -> f64 {
     GRID_ERROR_PER_STEP * soc_step
 }
 
-const CHUNK: usize = 64;
+/// Grid points per parallel task. Each chunk is its own task (no larger leaves),
+/// so a thread that runs out of work steals at most a chunk's worth from the
+/// other's tail: 27 tasks per stage at 0.1 %.
+const CHUNK: usize = 32;
 
 /// Candidates per batch of the inner loop.
 const BATCH: usize = 32;
@@ -423,6 +426,13 @@ impl Run<'_> {
             .transition_unchecked(g.soc[j], g.voc[j], r, pw, kappa);
         -i <= p.battery.current_max_charge_a && s1 <= p.soc.max
     }
+}
+
+/// A step's candidates, all and Pareto, padded for the inner loop.
+fn fill_padded(padded: &mut [Padded; 2], st: &SolverStep) {
+    padded[0].fill(&st.fuel_g, &st.power_w, st.n_off);
+    let pa = &st.pareto;
+    padded[1].fill(&pa.fuel_g, &pa.power_w, pa.n_off);
 }
 
 /// Whether `J` (one engine state) never rises with SoC, the boundary node
@@ -866,11 +876,16 @@ fn solve_in_pool(
             *h = v as f32;
         }
     };
-    store(&mut history, n, &jn);
     let mut jc = vec![0f64; states * m];
     let mut pruned_stages = 0usize;
     let simd = settings.simd && simd_available();
-    let (mut padded_full, mut padded_pareto) = (Padded::default(), Padded::default());
+    // This stage's candidates and the next one's: the next stage is padded while
+    // this one is solved.
+    let mut padded = [Padded::default(), Padded::default()];
+    let mut padded_next = [Padded::default(), Padded::default()];
+    if let Some(st) = p.steps.last() {
+        fill_padded(&mut padded, st);
+    }
     for k in (0..n).rev() {
         let st = &p.steps[k];
         let kappa = p.battery.soc_per_amp(st.dt_s);
@@ -885,41 +900,54 @@ fn solve_in_pool(
         let prune =
             settings.prune && non_increasing(jn_off, nodes[0]) && non_increasing(jn_on, nodes[1]);
         pruned_stages += usize::from(prune);
-        padded_full.fill(&st.fuel_g, &st.power_w, st.n_off);
-        let pa = &st.pareto;
-        padded_pareto.fill(&pa.fuel_g, &pa.power_w, pa.n_off);
-        let (full, pareto) = (padded_full.runs(), padded_pareto.runs());
         let stage = Stage {
             p,
             g: &g,
             kappa,
-            full,
-            pareto,
+            full: padded[0].runs(),
+            pareto: padded[1].runs(),
             prune,
             jn: jn_of,
             nodes,
             start_fuel,
         };
         let (jc_off, jc_on) = jc.split_at_mut(m);
-        if states == 2 {
-            jc_off
-                .par_chunks_mut(CHUNK)
-                .zip(jc_on.par_chunks_mut(CHUNK))
-                .enumerate()
-                .for_each(|(ci, (o_off, o_on))| {
-                    stage.run(simd, ci * CHUNK, o_off, Some(o_on));
-                });
-        } else {
-            jc_off
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(ci, o)| stage.run(simd, ci * CHUNK, o, None));
-        }
-        boundaries[k] = bn.and_then(|b| boundary_step(p, k, b, settings.engine_state));
+        // The stage's serial work (its boundary node, J_{k+1} into the history,
+        // the next stage's candidates) runs beside its grid points rather than
+        // between stages, where the other threads would wait for it.
+        let ((), bk) = rayon::join(
+            || {
+                if states == 2 {
+                    jc_off
+                        .par_chunks_mut(CHUNK)
+                        .zip(jc_on.par_chunks_mut(CHUNK))
+                        .enumerate()
+                        .with_max_len(1)
+                        .for_each(|(ci, (o_off, o_on))| {
+                            stage.run(simd, ci * CHUNK, o_off, Some(o_on));
+                        });
+                } else {
+                    jc_off
+                        .par_chunks_mut(CHUNK)
+                        .enumerate()
+                        .with_max_len(1)
+                        .for_each(|(ci, o)| stage.run(simd, ci * CHUNK, o, None));
+                }
+            },
+            || {
+                store(&mut history, k + 1, &jn);
+                if k > 0 {
+                    fill_padded(&mut padded_next, &p.steps[k - 1]);
+                }
+                bn.and_then(|b| boundary_step(p, k, b, settings.engine_state))
+            },
+        );
+        boundaries[k] = bk;
         std::mem::swap(&mut jn, &mut jc);
-        store(&mut history, k, &jn);
+        std::mem::swap(&mut padded, &mut padded_next);
         progress(n - k);
     }
+    store(&mut history, 0, &jn);
     let backward_s = t0.elapsed().as_secs_f64();
 
     // Forward pass from the true initial state.
