@@ -104,7 +104,9 @@ enum Command {
     /// s_dis and s_chg, and s_sustain = (s_dis + s_chg)/2 (thesis fig. 4.2).
     Sweep(SweepArgs),
     /// The DP scaling study: wall time as steps, SoC points and candidates each
-    /// double, and 1 thread against all. Writes scaling.csv, scaling.md and
+    /// double, and 1 thread against all, measured in interleaved rounds with, as
+    /// the machine's ceiling, as many independent one-thread solves at once (and
+    /// the hypervisor's steal share). Writes scaling.csv, scaling.md and
     /// scaling.png into --out.
     Scaling {
         /// Output directory.

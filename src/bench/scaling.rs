@@ -4,6 +4,12 @@
 //! The DP's work is `steps × SoC points × engine states × candidates`; each
 //! doubling should double the time (linear cost), and two threads should give
 //! close to twice the throughput of one.
+//!
+//! The thread points are measured in interleaved rounds (1 thread, all threads,
+//! then as many independent one-thread solves at once), so a slow spell of a
+//! shared machine hits all three alike; their ratios are medians over rounds. The
+//! independent solves are the machine's own ceiling: the throughput the cores
+//! give to work that never waits for another thread.
 
 use std::time::Instant;
 
@@ -16,13 +22,15 @@ use crate::solver::{solve_dp, DpSettings, Problem};
 use crate::vehicle::{Vehicle, VehicleConfig};
 
 /// Measurements of a study on a machine with more than one core (3 step counts,
-/// 4 grids, 3 candidate grids, 1 and all threads).
-pub const POINTS: usize = 12;
+/// 4 grids, 3 candidate grids; 1 thread, all threads, and independent one-thread
+/// solves on every core).
+pub const POINTS: usize = 13;
 
 /// One measured DP.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ScalingPoint {
-    /// What is varied: `steps`, `soc_points`, `candidates` or `threads`.
+    /// What is varied: `steps`, `soc_points`, `candidates` or `threads`
+    /// (`1 thread`, `N threads`, and `N × 1 thread`: N independent solves at once).
     pub factor: String,
     /// The setting (e.g. `wltc3b*2`, `0.0005`, `u1_step 0.025`, `2 threads`).
     pub setting: String,
@@ -43,8 +51,20 @@ pub struct ScalingPoint {
     /// Time relative to the first point of the same factor.
     pub time_ratio: f64,
     /// Evaluations relative to the first point of the same factor (the time
-    /// ratio a linear cost gives; for threads: the speed-up is `1 / time_ratio`).
+    /// ratio a linear cost gives; for threads the speed-up over one thread is
+    /// `work_ratio / time_ratio`).
     pub work_ratio: f64,
+    /// Share of the CPU time the hypervisor took for other guests while the
+    /// point was measured [%] (Linux's steal time; `None` where not known).
+    pub steal_pct: Option<f64>,
+}
+
+impl ScalingPoint {
+    /// Throughput relative to the first point of the factor (for threads: the
+    /// speed-up over one thread).
+    pub fn speed_up(&self) -> f64 {
+        self.work_ratio / self.time_ratio
+    }
 }
 
 /// What the study measures.
@@ -78,6 +98,35 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// CPU time counters of the whole machine: (steal, total), in clock ticks
+/// (`/proc/stat`; `None` off Linux).
+fn cpu_ticks() -> Option<(u64, u64)> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let fields: Vec<u64> = stat
+        .lines()
+        .next()?
+        .split_whitespace()
+        .skip(1)
+        .map(|f| f.parse().ok())
+        .collect::<Option<_>>()?;
+    // user nice system idle iowait irq softirq steal …
+    let steal = *fields.get(7)?;
+    Some((steal, fields.iter().take(8).sum()))
+}
+
+/// Steal share between two readings of [`cpu_ticks`] [%].
+fn steal_pct(before: Option<(u64, u64)>, after: Option<(u64, u64)>) -> Option<f64> {
+    let ((s0, t0), (s1, t1)) = (before?, after?);
+    (t1 > t0).then(|| 100.0 * (s1.saturating_sub(s0)) as f64 / (t1 - t0) as f64)
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| e.to_string())
+}
+
 /// Solves one problem `repeats` times on `threads` threads.
 fn measure(
     model: &Model,
@@ -85,19 +134,17 @@ fn measure(
     soc_step: f64,
     threads: usize,
     repeats: usize,
-) -> Result<(Problem, usize, u64, f64), String> {
+) -> Result<(Problem, usize, u64, f64, Option<f64>), String> {
     let c = cycle::resolve(cycle_spec).map_err(|e| e.to_string())?;
     let p = Problem::build(model, &c, soc_step).map_err(|e| e.to_string())?;
     let settings = DpSettings {
         soc_step,
         ..DpSettings::default()
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| e.to_string())?;
+    let pool = pool(threads)?;
     let mut times = Vec::with_capacity(repeats);
     let (mut evaluations, mut points) = (0, 0);
+    let ticks = cpu_ticks();
     for _ in 0..repeats.max(1) {
         let t = Instant::now();
         let sol = pool.install(|| solve_dp(&p, &settings, &|_| {}));
@@ -105,7 +152,72 @@ fn measure(
         evaluations = sol.evaluations;
         points = sol.soc_points;
     }
-    Ok((p, points, evaluations, median(times)))
+    Ok((
+        p,
+        points,
+        evaluations,
+        median(times),
+        steal_pct(ticks, cpu_ticks()),
+    ))
+}
+
+/// The thread points: `repeats` rounds of (one thread, `all` threads, `all`
+/// independent one-thread solves at once). Returns the median time of each and
+/// the medians over rounds of the two time ratios to one thread, and each kind's
+/// steal share.
+#[allow(clippy::type_complexity)]
+fn measure_threads(
+    p: &Problem,
+    settings: &DpSettings,
+    all: usize,
+    repeats: usize,
+) -> Result<([f64; 3], [f64; 2], [Option<f64>; 3]), String> {
+    let one = pool(1)?;
+    let many = pool(all)?;
+    let singles: Vec<rayon::ThreadPool> = (0..all).map(|_| pool(1)).collect::<Result<_, _>>()?;
+    let mut times: [Vec<f64>; 3] = Default::default();
+    let mut ticks = [(0u64, 0u64); 3];
+    let mut known = true;
+    let mut timed = |kind: usize, f: &dyn Fn()| {
+        let before = cpu_ticks();
+        let t = Instant::now();
+        f();
+        times[kind].push(t.elapsed().as_secs_f64());
+        match (before, cpu_ticks()) {
+            (Some((s0, t0)), Some((s1, t1))) => {
+                ticks[kind].0 += s1.saturating_sub(s0);
+                ticks[kind].1 += t1.saturating_sub(t0);
+            }
+            _ => known = false,
+        }
+    };
+    for _ in 0..repeats.max(1) {
+        timed(0, &|| {
+            one.install(|| solve_dp(p, settings, &|_| {}));
+        });
+        timed(1, &|| {
+            many.install(|| solve_dp(p, settings, &|_| {}));
+        });
+        timed(2, &|| {
+            std::thread::scope(|scope| {
+                for single in &singles {
+                    scope.spawn(move || single.install(|| solve_dp(p, settings, &|_| {})));
+                }
+            });
+        });
+    }
+    let ratio = |kind: usize| {
+        median(
+            times[kind]
+                .iter()
+                .zip(&times[0])
+                .map(|(t, t1)| t / t1)
+                .collect(),
+        )
+    };
+    let ratios = [ratio(1), ratio(2)];
+    let steal = ticks.map(|(s, t)| (known && t > 0).then(|| 100.0 * s as f64 / t as f64));
+    Ok((times.map(median), ratios, steal))
 }
 
 /// Runs the study; `on_point` is called after each measurement.
@@ -149,20 +261,6 @@ pub fn study(
             1,
         ));
     }
-    let mut threads = vec![1];
-    if all > 1 {
-        threads.push(all);
-    }
-    for t in threads {
-        plan.push((
-            "threads",
-            format!("{t} thread(s)"),
-            s.cycle.clone(),
-            s.soc_step,
-            u1,
-            t,
-        ));
-    }
     let mut out: Vec<ScalingPoint> = Vec::new();
     for (factor, setting, spec, step, du, threads) in plan {
         let m = if (du - u1).abs() > f64::EPSILON {
@@ -172,7 +270,8 @@ pub fn study(
         } else {
             model.clone()
         };
-        let (p, soc_points, evaluations, time_s) = measure(&m, &spec, step, threads, s.repeats)?;
+        let (p, soc_points, evaluations, time_s, steal_pct) =
+            measure(&m, &spec, step, threads, s.repeats)?;
         let candidates: usize = p.steps.iter().map(|c| c.len()).sum();
         let first = out.iter().find(|q| q.factor == factor);
         let point = ScalingPoint {
@@ -187,6 +286,61 @@ pub fn study(
             evaluations_per_s: evaluations as f64 / time_s,
             time_ratio: first.map_or(1.0, |f| time_s / f.time_s),
             work_ratio: first.map_or(1.0, |f| evaluations as f64 / f.evaluations as f64),
+            steal_pct,
+        };
+        on_point(&point);
+        out.push(point);
+    }
+    // Threads: the base problem, interleaved rounds.
+    let c = cycle::resolve(&s.cycle).map_err(|e| e.to_string())?;
+    let p = Problem::build(&model, &c, s.soc_step).map_err(|e| e.to_string())?;
+    let settings = DpSettings {
+        soc_step: s.soc_step,
+        ..DpSettings::default()
+    };
+    // (setting, threads, independent solves, median time, time ratio, steal)
+    let measured: Vec<(String, usize, usize, f64, f64, Option<f64>)> = if all > 1 {
+        let (times, ratios, steal) = measure_threads(&p, &settings, all, s.repeats)?;
+        vec![
+            ("1 thread".into(), 1, 1, times[0], 1.0, steal[0]),
+            (
+                format!("{all} threads"),
+                all,
+                1,
+                times[1],
+                ratios[0],
+                steal[1],
+            ),
+            (
+                format!("{all} × 1 thread"),
+                1,
+                all,
+                times[2],
+                ratios[1],
+                steal[2],
+            ),
+        ]
+    } else {
+        let (.., t, st) = measure(&model, &s.cycle, s.soc_step, 1, s.repeats)?;
+        vec![("1 thread".into(), 1, 1, t, 1.0, st)]
+    };
+    let sol = solve_dp(&p, &settings, &|_| {});
+    let candidates: usize = p.steps.iter().map(|c| c.len()).sum();
+    for (setting, threads, solves, time_s, time_ratio, steal_pct) in measured {
+        let evaluations = sol.evaluations * solves as u64;
+        let point = ScalingPoint {
+            factor: "threads".into(),
+            setting,
+            steps: p.steps.len(),
+            soc_points: sol.soc_points,
+            candidates_per_step: candidates as f64 / p.steps.len().max(1) as f64,
+            threads,
+            evaluations,
+            time_s,
+            evaluations_per_s: evaluations as f64 / time_s,
+            time_ratio,
+            work_ratio: solves as f64,
+            steal_pct,
         };
         on_point(&point);
         out.push(point);
@@ -197,12 +351,12 @@ pub fn study(
 /// The study as a markdown table.
 pub fn table(points: &[ScalingPoint]) -> String {
     let mut s = String::from(
-        "| factor | setting | steps | SoC points | candidates/step | threads | evaluations | time s | evaluations/s | time ratio | work ratio |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| factor | setting | steps | SoC points | candidates/step | threads | evaluations | time s | evaluations/s | time ratio | work ratio | speed-up | steal % |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for p in points {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.1} | {} | {:.3e} | {:.3} | {:.3e} | {:.2} | {:.2} |\n",
+            "| {} | {} | {} | {} | {:.1} | {} | {:.3e} | {:.3} | {:.3e} | {:.2} | {:.2} | {} | {} |\n",
             p.factor,
             p.setting,
             p.steps,
@@ -213,7 +367,13 @@ pub fn table(points: &[ScalingPoint]) -> String {
             p.time_s,
             p.evaluations_per_s,
             p.time_ratio,
-            p.work_ratio
+            p.work_ratio,
+            if p.factor == "threads" {
+                format!("{:.2}", p.speed_up())
+            } else {
+                "".into()
+            },
+            p.steal_pct.map_or(String::new(), |v| format!("{v:.1}"))
         ));
     }
     s
@@ -247,12 +407,13 @@ pub fn chart(points: &[ScalingPoint], path: &std::path::Path) -> Result<(), Plot
         }
     }
     let threads: Vec<&ScalingPoint> = points.iter().filter(|p| p.factor == "threads").collect();
-    if let [one, .., all] = threads.as_slice() {
+    if let [_, all, ceiling] = threads.as_slice() {
         c.title = format!(
-            "{}; {} threads: {:.2} × 1 thread",
+            "{}; {} threads: {:.2} × 1 thread (machine: {:.2})",
             c.title,
             all.threads,
-            one.time_s / all.time_s
+            all.speed_up(),
+            ceiling.speed_up()
         );
     }
     c.legend = Some(plotters::prelude::SeriesLabelPosition::UpperLeft);
