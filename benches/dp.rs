@@ -4,6 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use emsbench::{
+    bench::scaling::thread_scaling,
     cycle,
     model::Model,
     solver::{solve_dp, DpSettings, Problem},
@@ -77,7 +78,33 @@ fn bench(c: &mut Criterion) {
         );
     }
     g.finish();
+
+    // The thread speed-up, in interleaved rounds so that a slow spell of a shared
+    // machine hits one thread and all alike (criterion measures the two one after
+    // the other), beside the machine's own ceiling.
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if all > 1 {
+        match thread_scaling(&p, &settings, all, THREAD_ROUNDS) {
+            Ok(t) => eprintln!(
+                "dp_threads wltc3b at 0.1 %, {} interleaved rounds: 1 thread {:.1} ms, {all} threads \
+                 {:.1} ms: speed-up {:.2} (median of per-round ratios); {all} independent one-thread \
+                 solves at once: {:.2} × one (the machine's ceiling); steal {}",
+                t.rounds,
+                t.time_s[0] * 1e3,
+                t.time_s[1] * 1e3,
+                t.speed_up(),
+                t.ceiling(),
+                t.steal_pct
+                    .map(|v| v.map_or("n/a".into(), |v| format!("{v:.1} %")))
+                    .join(" / ")
+            ),
+            Err(e) => eprintln!("dp_threads: {e}"),
+        }
+    }
 }
+
+/// Rounds of the interleaved thread measurement.
+const THREAD_ROUNDS: usize = 10;
 
 criterion_group!(benches, bench);
 criterion_main!(benches);

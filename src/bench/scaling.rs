@@ -161,20 +161,48 @@ fn measure(
     ))
 }
 
-/// The thread points: `repeats` rounds of (one thread, `all` threads, `all`
-/// independent one-thread solves at once). Returns the median time of each and
-/// the medians over rounds of the two time ratios to one thread, and each kind's
-/// steal share.
-#[allow(clippy::type_complexity)]
-fn measure_threads(
+/// The thread scaling of one DP, measured in interleaved rounds of one thread,
+/// all threads, and as many independent one-thread solves at once.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ThreadScaling {
+    /// Threads of the parallel solve (and independent solves of the ceiling).
+    pub threads: usize,
+    /// Rounds measured.
+    pub rounds: usize,
+    /// Median wall time [s]: one thread, all threads, the independent solves.
+    pub time_s: [f64; 3],
+    /// Median over rounds of (time / one thread's time of the same round): all
+    /// threads, the independent solves.
+    pub time_ratio: [f64; 2],
+    /// Hypervisor steal share while each kind ran [%] (`None` where not known).
+    pub steal_pct: [Option<f64>; 3],
+}
+
+impl ThreadScaling {
+    /// Speed-up of the parallel solve over one thread.
+    pub fn speed_up(&self) -> f64 {
+        1.0 / self.time_ratio[0]
+    }
+
+    /// The machine's ceiling: the throughput of independent one-thread solves
+    /// relative to one, which no parallel solve can beat.
+    pub fn ceiling(&self) -> f64 {
+        self.threads as f64 / self.time_ratio[1]
+    }
+}
+
+/// Measures [`ThreadScaling`] of one problem in `rounds` rounds.
+pub fn thread_scaling(
     p: &Problem,
     settings: &DpSettings,
-    all: usize,
-    repeats: usize,
-) -> Result<([f64; 3], [f64; 2], [Option<f64>; 3]), String> {
+    threads: usize,
+    rounds: usize,
+) -> Result<ThreadScaling, String> {
+    let rounds = rounds.max(1);
     let one = pool(1)?;
-    let many = pool(all)?;
-    let singles: Vec<rayon::ThreadPool> = (0..all).map(|_| pool(1)).collect::<Result<_, _>>()?;
+    let many = pool(threads)?;
+    let singles: Vec<rayon::ThreadPool> =
+        (0..threads).map(|_| pool(1)).collect::<Result<_, _>>()?;
     let mut times: [Vec<f64>; 3] = Default::default();
     let mut ticks = [(0u64, 0u64); 3];
     let mut known = true;
@@ -191,7 +219,7 @@ fn measure_threads(
             _ => known = false,
         }
     };
-    for _ in 0..repeats.max(1) {
+    for _ in 0..rounds {
         timed(0, &|| {
             one.install(|| solve_dp(p, settings, &|_| {}));
         });
@@ -215,9 +243,13 @@ fn measure_threads(
                 .collect(),
         )
     };
-    let ratios = [ratio(1), ratio(2)];
-    let steal = ticks.map(|(s, t)| (known && t > 0).then(|| 100.0 * s as f64 / t as f64));
-    Ok((times.map(median), ratios, steal))
+    Ok(ThreadScaling {
+        threads,
+        rounds,
+        time_ratio: [ratio(1), ratio(2)],
+        steal_pct: ticks.map(|(s, t)| (known && t > 0).then(|| 100.0 * s as f64 / t as f64)),
+        time_s: times.map(median),
+    })
 }
 
 /// Runs the study; `on_point` is called after each measurement.
@@ -300,24 +332,24 @@ pub fn study(
     };
     // (setting, threads, independent solves, median time, time ratio, steal)
     let measured: Vec<(String, usize, usize, f64, f64, Option<f64>)> = if all > 1 {
-        let (times, ratios, steal) = measure_threads(&p, &settings, all, s.repeats)?;
+        let t = thread_scaling(&p, &settings, all, s.repeats)?;
         vec![
-            ("1 thread".into(), 1, 1, times[0], 1.0, steal[0]),
+            ("1 thread".into(), 1, 1, t.time_s[0], 1.0, t.steal_pct[0]),
             (
                 format!("{all} threads"),
                 all,
                 1,
-                times[1],
-                ratios[0],
-                steal[1],
+                t.time_s[1],
+                t.time_ratio[0],
+                t.steal_pct[1],
             ),
             (
                 format!("{all} × 1 thread"),
                 1,
                 all,
-                times[2],
-                ratios[1],
-                steal[2],
+                t.time_s[2],
+                t.time_ratio[1],
+                t.steal_pct[2],
             ),
         ]
     } else {
