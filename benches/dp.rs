@@ -1,6 +1,8 @@
 //! DP benchmarks: one backward stage at several grid sizes, and the full DP of
-//! WLTC 3b at 0.1 %, each with 1 thread and with all. Throughput is evaluations
-//! (SoC points × engine states × candidates per stage) per second.
+//! WLTC 3b at 0.1 %, each with 1 thread and with all; beside them the machine's
+//! ceiling (independent one-thread solves on every core at once) and the thread
+//! speed-up in interleaved rounds. Throughput is evaluations (SoC points × engine
+//! states × candidates per stage) per second.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use emsbench::{
@@ -77,12 +79,34 @@ fn bench(c: &mut Criterion) {
             |b, p| b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).fuel_g)),
         );
     }
+    // The machine's ceiling under the same sustained load: as many independent
+    // one-thread solves at once as there are cores (throughput counts them all).
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if all > 1 {
+        let singles: Vec<rayon::ThreadPool> = (0..all).map(|_| pool(1)).collect();
+        g.throughput(Throughput::Elements(sol.evaluations * all as u64));
+        g.bench_with_input(
+            BenchmarkId::new(format!("independent{all}"), "wltc3b_0.1%"),
+            &p,
+            |b, p| {
+                b.iter(|| {
+                    std::thread::scope(|scope| {
+                        for single in &singles {
+                            scope.spawn(|| {
+                                single.install(|| solve_dp(p, &settings, &|_| {}).fuel_g)
+                            });
+                        }
+                    })
+                })
+            },
+        );
+    }
     g.finish();
 
     // The thread speed-up, in interleaved rounds so that a slow spell of a shared
     // machine hits one thread and all alike (criterion measures the two one after
-    // the other), beside the machine's own ceiling.
-    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // the other, each under seconds of sustained load), beside the machine's own
+    // ceiling.
     if all > 1 {
         match thread_scaling(&p, &settings, all, THREAD_ROUNDS) {
             Ok(t) => eprintln!(
