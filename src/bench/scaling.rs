@@ -114,10 +114,15 @@ fn cpu_ticks() -> Option<(u64, u64)> {
     Some((steal, fields.iter().take(8).sum()))
 }
 
+/// Steal share of `total` ticks [%] (`None` for no ticks).
+fn steal_share(steal: u64, total: u64) -> Option<f64> {
+    (total > 0).then(|| 100.0 * steal as f64 / total as f64)
+}
+
 /// Steal share between two readings of [`cpu_ticks`] [%].
 fn steal_pct(before: Option<(u64, u64)>, after: Option<(u64, u64)>) -> Option<f64> {
     let ((s0, t0), (s1, t1)) = (before?, after?);
-    (t1 > t0).then(|| 100.0 * (s1.saturating_sub(s0)) as f64 / (t1 - t0) as f64)
+    steal_share(s1.saturating_sub(s0), t1.saturating_sub(t0))
 }
 
 fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
@@ -169,6 +174,10 @@ pub struct ThreadScaling {
     pub threads: usize,
     /// Rounds measured.
     pub rounds: usize,
+    /// SoC grid points of the problem.
+    pub soc_points: usize,
+    /// Evaluations of one solve.
+    pub evaluations: u64,
     /// Median wall time [s]: one thread, all threads, the independent solves.
     pub time_s: [f64; 3],
     /// Median over rounds of (time / one thread's time of the same round): all
@@ -206,7 +215,8 @@ pub fn thread_scaling(
     let mut times: [Vec<f64>; 3] = Default::default();
     let mut ticks = [(0u64, 0u64); 3];
     let mut known = true;
-    let mut timed = |kind: usize, f: &dyn Fn()| {
+    let (mut soc_points, mut evaluations) = (0, 0);
+    let mut timed = |kind: usize, f: &mut dyn FnMut()| {
         let before = cpu_ticks();
         let t = Instant::now();
         f();
@@ -220,13 +230,14 @@ pub fn thread_scaling(
         }
     };
     for _ in 0..rounds {
-        timed(0, &|| {
-            one.install(|| solve_dp(p, settings, &|_| {}));
+        timed(0, &mut || {
+            let sol = one.install(|| solve_dp(p, settings, &|_| {}));
+            (soc_points, evaluations) = (sol.soc_points, sol.evaluations);
         });
-        timed(1, &|| {
+        timed(1, &mut || {
             many.install(|| solve_dp(p, settings, &|_| {}));
         });
-        timed(2, &|| {
+        timed(2, &mut || {
             std::thread::scope(|scope| {
                 for single in &singles {
                     scope.spawn(move || single.install(|| solve_dp(p, settings, &|_| {})));
@@ -246,11 +257,17 @@ pub fn thread_scaling(
     Ok(ThreadScaling {
         threads,
         rounds,
+        soc_points,
+        evaluations,
         time_ratio: [ratio(1), ratio(2)],
-        steal_pct: ticks.map(|(s, t)| (known && t > 0).then(|| 100.0 * s as f64 / t as f64)),
+        steal_pct: ticks.map(|(s, t)| steal_share(s, t).filter(|_| known)),
         time_s: times.map(median),
     })
 }
+
+/// A thread point before it becomes a [`ScalingPoint`]: setting, threads,
+/// independent solves, median time, time ratio, steal share.
+type ThreadRow = (String, usize, usize, f64, f64, Option<f64>);
 
 /// Runs the study; `on_point` is called after each measurement.
 pub fn study(
@@ -330,41 +347,43 @@ pub fn study(
         soc_step: s.soc_step,
         ..DpSettings::default()
     };
-    // (setting, threads, independent solves, median time, time ratio, steal)
-    let measured: Vec<(String, usize, usize, f64, f64, Option<f64>)> = if all > 1 {
+    let (soc_points, evaluations, measured): (usize, u64, Vec<ThreadRow>) = if all > 1 {
         let t = thread_scaling(&p, &settings, all, s.repeats)?;
-        vec![
-            ("1 thread".into(), 1, 1, t.time_s[0], 1.0, t.steal_pct[0]),
-            (
-                format!("{all} threads"),
-                all,
-                1,
-                t.time_s[1],
-                t.time_ratio[0],
-                t.steal_pct[1],
-            ),
-            (
-                format!("{all} × 1 thread"),
-                1,
-                all,
-                t.time_s[2],
-                t.time_ratio[1],
-                t.steal_pct[2],
-            ),
-        ]
+        (
+            t.soc_points,
+            t.evaluations,
+            vec![
+                ("1 thread".into(), 1, 1, t.time_s[0], 1.0, t.steal_pct[0]),
+                (
+                    format!("{all} threads"),
+                    all,
+                    1,
+                    t.time_s[1],
+                    t.time_ratio[0],
+                    t.steal_pct[1],
+                ),
+                (
+                    format!("{all} × 1 thread"),
+                    1,
+                    all,
+                    t.time_s[2],
+                    t.time_ratio[1],
+                    t.steal_pct[2],
+                ),
+            ],
+        )
     } else {
-        let (.., t, st) = measure(&model, &s.cycle, s.soc_step, 1, s.repeats)?;
-        vec![("1 thread".into(), 1, 1, t, 1.0, st)]
+        let (_, points, evals, t, st) = measure(&model, &s.cycle, s.soc_step, 1, s.repeats)?;
+        (points, evals, vec![("1 thread".into(), 1, 1, t, 1.0, st)])
     };
-    let sol = solve_dp(&p, &settings, &|_| {});
     let candidates: usize = p.steps.iter().map(|c| c.len()).sum();
     for (setting, threads, solves, time_s, time_ratio, steal_pct) in measured {
-        let evaluations = sol.evaluations * solves as u64;
+        let evaluations = evaluations * solves as u64;
         let point = ScalingPoint {
             factor: "threads".into(),
             setting,
             steps: p.steps.len(),
-            soc_points: sol.soc_points,
+            soc_points,
             candidates_per_step: candidates as f64 / p.steps.len().max(1) as f64,
             threads,
             evaluations,

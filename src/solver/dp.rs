@@ -41,7 +41,6 @@ use rayon::prelude::*;
 use super::problem::{Problem, SolverStep};
 use crate::vehicle::battery::current_a;
 
-/// Grid points per parallel task.
 /// Relative fuel error of the DP per unit of SoC grid spacing: the optimum
 /// converges to first order in the spacing (linear interpolation of the
 /// cost-to-go). Measured on trip7 at 0.1/0.05/0.025 %: 929.99/928.22/927.37 g
