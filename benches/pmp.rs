@@ -1,6 +1,8 @@
-//! PMP shooting on WLTC 3b (constraint inactive: one simulation) and on trip1
-//! (bracketing, Illinois refinement and time mixing), candidate tables built
-//! beforehand. Throughput: simulated steps per second over all shooting runs.
+//! PMP shooting on WLTC 3b (constraint inactive: one simulation), on trip1
+//! (bracketing, Illinois refinement, the splice of the two ends' paths) and on
+//! hwfet×4 (a jump of SoC_N(s0) that only the splice and the trim resolve),
+//! candidate tables built beforehand. Throughput: simulated steps per second over
+//! all shooting runs.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use emsbench::{
@@ -15,8 +17,8 @@ fn bench(c: &mut Criterion) {
     let model = Model::new(Vehicle::builtin());
     let mut g = c.benchmark_group("pmp_shooting");
     g.sample_size(10);
-    for name in ["wltc3b", "trip1"] {
-        let cyc = cycle::builtin(name).expect("built in");
+    for name in ["wltc3b", "trip1", "hwfet*4"] {
+        let cyc = cycle::resolve(name).expect("built in");
         let tables = model.tables(&cyc).expect("feasible");
         let settings = PmpSettings::default();
         let opts = SimOptions::default();

@@ -80,9 +80,13 @@ enum Command {
     /// Per step the Hamiltonian (fuel + start fuel + s·P_chem/Q_lhv, plus the
     /// engine-state co-state) is minimised over the same candidate table as every
     /// other strategy; s0 is bracketed and refined (Illinois regula falsi) until
-    /// SoC_N meets the target. Status: optimal, inactive (s0 = 0 already ends above
-    /// the target: the trip is within the electric range), unreachable (exit
-    /// status 2), iteration_limit.
+    /// SoC_N meets the target. Where SoC_N(s0) jumps over the target (tied engine
+    /// phases, as on repeated cycles), the paths of the two ends are spliced and
+    /// trimmed per step until SoC_N lands. Status: optimal (SoC_N within 1e-4 above
+    /// the target), inactive (s0 = 0 already ends above the target: the trip is
+    /// within the electric range); unreachable, target_missed (SoC_N ends further
+    /// above the target) and iteration_limit exit with status 2 after writing the
+    /// files.
     Pmp(PmpArgs),
     /// The convex cross-check: the continuous power split on a fixed engine
     /// on/off schedule (the DP's by default) as a second-order cone programme
@@ -705,6 +709,8 @@ fn pmp(a: &PmpArgs) -> Result<()> {
     out["s0"] = serde_json::json!(sol.s0);
     out["iterations"] = serde_json::json!(sol.iterations);
     out["switch_step"] = serde_json::json!(sol.switch_step);
+    out["soc_residual"] = serde_json::json!(sol.soc_residual);
+    out["soc_tolerance"] = serde_json::json!(settings.soc_tolerance);
     out["dynamic_costate"] = serde_json::json!(a.dynamic_costate);
     out["engine_costate"] = serde_json::json!(!a.no_engine_costate);
     out["solve_s"] = serde_json::json!(sol.solve_s);
@@ -732,7 +738,7 @@ fn pmp(a: &PmpArgs) -> Result<()> {
         sol.iterations,
         sol.solve_s,
         sol.switch_step
-            .map_or(String::new(), |k| format!(" (mixed at step {k})"))
+            .map_or(String::new(), |k| format!(" (paths spliced at step {k})"))
     );
     println!(
         "fuel             {:.2} g  ({:.3} L/100 km), corrected {:.2} g",
@@ -744,14 +750,32 @@ fn pmp(a: &PmpArgs) -> Result<()> {
     );
     println!("battery loss     {:.1} kJ", m.battery_loss_kj);
     println!("engine starts    {}", m.engine_starts);
-    if let PmpStatus::Unreachable { soc_final } = sol.status {
-        eprintln!(
-            "error: no s0 up to {} reaches the SoC target {:.3}: at that s0 the trip ends at {soc_final:.4}",
-            settings.s_max, m.soc_target
-        );
-        return Err(Infeasible.into());
+    match sol.status {
+        PmpStatus::Optimal | PmpStatus::Inactive => Ok(()),
+        PmpStatus::Unreachable { soc_final } => {
+            eprintln!(
+                "error: no s0 up to {} reaches the SoC target {:.3}: at that s0 the trip ends at {soc_final:.4}",
+                settings.s_max, m.soc_target
+            );
+            Err(Infeasible.into())
+        }
+        PmpStatus::TargetMissed { residual } => {
+            eprintln!(
+                "error: the shooting converged on s0 = {:.6}, but SoC_N ends {residual:.5} above the \
+                 target (tolerance {:.0e}): the result is not the optimum; compare with `emsbench dp`",
+                sol.s0, settings.soc_tolerance
+            );
+            Err(NotOptimal.into())
+        }
+        PmpStatus::IterationLimit => {
+            eprintln!(
+                "error: the shooting used its {} simulations before SoC_N met the target \
+                 (SoC_N − target = {:+.5}): the result is not the optimum",
+                settings.max_iterations, sol.soc_residual
+            );
+            Err(NotOptimal.into())
+        }
     }
-    Ok(())
 }
 
 /// UTC date and time of `t` as `YYYYMMDDTHHMMSSZ` (civil-from-days, Hinnant).
@@ -1372,6 +1396,12 @@ struct CasesFailed(usize);
 #[error("the problem is infeasible (see the reason above)")]
 struct Infeasible;
 
+/// Marker error: the solver ended without the optimum (exit status 2, the
+/// reason printed and the files written).
+#[derive(Debug, thiserror::Error)]
+#[error("no optimum: the result is written, but it is not a reference (see the reason above)")]
+struct NotOptimal;
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Cycles { json } => cycles(json),
@@ -1448,7 +1478,7 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::from(3)
         }
-        Err(e) if e.is::<Infeasible>() || e.is::<CasesFailed>() => {
+        Err(e) if e.is::<Infeasible>() || e.is::<NotOptimal>() || e.is::<CasesFailed>() => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }

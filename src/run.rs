@@ -288,12 +288,27 @@ fn run_case(
         }
         "pmp" => match solver::shoot_pmp(model, cycle, tables, &PmpSettings::default(), &opts) {
             Ok(sol) => {
-                let status = match sol.status {
-                    solver::PmpStatus::Optimal | solver::PmpStatus::Inactive => "ok",
-                    ref other => other.as_str(),
+                let status = if sol.status.is_optimal() {
+                    "ok"
+                } else {
+                    sol.status.as_str()
                 };
+                let mut row = row_from(&sol.run.metrics, status, Some(sol.s0), elapsed());
+                if !sol.status.is_optimal() {
+                    // Not a reference: the report lists it with the reason, and
+                    // its s0 stays out of the equivalence-factor validation.
+                    row.message = Some(format!(
+                        "PMP shooting ended `{}` after {} simulations: SoC_N − target = {:+.5} \
+                         (tolerance {:.0e}); s0 {:.5} is not the optimal co-state",
+                        sol.status.as_str(),
+                        sol.iterations,
+                        sol.soc_residual,
+                        PmpSettings::default().soc_tolerance,
+                        sol.s0
+                    ));
+                }
                 Case {
-                    row: row_from(&sol.run.metrics, status, Some(sol.s0), elapsed()),
+                    row,
                     trajectory: Some(sol.run.trajectory),
                 }
             }

@@ -368,12 +368,17 @@ fn pmp_sweep_and_ecms_strategies_from_the_command_line() {
         "lambda0",
         "s0",
         "iterations",
+        "soc_residual",
+        "soc_tolerance",
     ] {
         assert!(m[key].is_number(), "missing {key}: {m}");
     }
     assert_eq!(m["status"], "optimal");
     assert!(m["s0"].as_f64().unwrap() > 0.0 && m["lambda0"].as_f64().unwrap() < 0.0);
     assert!(m["soc_final"].as_f64().unwrap() >= 0.2);
+    // `optimal` means the target is met within the stated tolerance.
+    let residual = m["soc_residual"].as_f64().unwrap();
+    assert!((0.0..=m["soc_tolerance"].as_f64().unwrap()).contains(&residual));
     let rows = std::fs::read_to_string(&csv).unwrap();
     let second = rows.lines().nth(1).unwrap();
     let s_col = rows

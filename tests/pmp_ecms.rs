@@ -6,7 +6,8 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::{simulate_tables, SimOptions, S_CORRECTION};
 use emsbench::solver::{
-    grid_tolerance, shoot_pmp, solve_dp, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
+    grid_tolerance, shoot_pmp, solve_dp, DpSettings, DpStatus, PmpPolicy, PmpSettings, PmpStatus,
+    Problem,
 };
 use emsbench::strategy::{build, Ecms, EcmsMode, EcmsSettings, StrategySettings};
 use emsbench::vehicle::{Vehicle, VehicleConfig};
@@ -129,11 +130,16 @@ fn ecms_const_at_the_pmp_s0_reproduces_pmp() {
     let s0 = pmp.s0;
     let mut ecms = Ecms::new(EcmsMode::Const(s0), plain);
     let e = simulate_tables(&model, &c, &tables, &mut ecms, &opts, now()).unwrap();
-    let p = &pmp.run.metrics;
+    // The policy itself at s0 (the shooting's result may splice two paths where
+    // SoC_N jumps; the policy does not).
+    let mut policy = PmpPolicy::new(s0, false);
+    let p = simulate_tables(&model, &c, &tables, &mut policy, &opts, now()).unwrap();
+    let p = &p.metrics;
     let rel = (e.metrics.fuel_g - p.fuel_g).abs() / p.fuel_g;
     println!(
-        "trip7: pmp (no engine co-state) s0 = {s0:.5}: {:.2} g (switch {:?}); ecms-const: {:.2} g",
-        p.fuel_g, pmp.switch_step, e.metrics.fuel_g
+        "trip7: pmp policy (no engine co-state) s0 = {s0:.5}: {:.2} g; ecms-const: {:.2} g; \
+         shooting result {:.2} g (splice at {:?})",
+        p.fuel_g, e.metrics.fuel_g, pmp.run.metrics.fuel_g, pmp.switch_step
     );
     assert!(rel <= 1e-3, "{rel}");
 }

@@ -39,6 +39,28 @@
 //! `soc_tolerance` above the target or the bracket is below `1e-6` relative; the
 //! feasible end of the bracket is returned. If even `s_max` cannot reach the target
 //! the result says so (status `unreachable`) instead of looping.
+//!
+//! **The jump.** On many cycles `SoC_N(s0)` is a step function near the optimum:
+//! at the critical `s0*` whole engine-on phases are indifferent (a phase's charge
+//! pays exactly for its start), and on cycles of repeated identical segments many
+//! phases switch at the same `s0*` (hwfet×4: `SoC_N` jumps from 0.184 to 0.211 within
+//! 1e-6 of `s0`). No `s0`, and no switch of `s0` in time, resolves that: a phase once
+//! started stays on under either end of the bracket. What the DP does at such a
+//! point is choose per step, and so does the shooting: the paths of the two ends,
+//! `lo` (below the target) and `hi` (at or above), both minimise the same
+//! Hamiltonian to 1e-6, and the spliced path `hi` on steps `< K`, `lo` from `K` on,
+//! moves `SoC_N` from `lo`'s to `hi`'s one step's charge at a time (a phase is cut
+//! short at `K`). `K` is bisected for the first splice that meets the target, and the
+//! one step where the two neighbouring splices differ takes the candidate of least
+//! fuel that still meets it, so `SoC_N` lands within `soc_tolerance`. The splice
+//! costs at most one engine start against the Hamiltonian optimum. A spliced step
+//! whose candidate is not battery-feasible at the actual SoC falls back to the
+//! Hamiltonian's own choice.
+//!
+//! **Status.** `optimal` only when `SoC_N` ends within `soc_tolerance` above the
+//! target (or the constraint is inactive); a run that ends further above it is
+//! `target_missed` with the residual, and one whose budget ran out is
+//! `iteration_limit`.
 
 use std::time::Instant;
 
@@ -50,8 +72,17 @@ use crate::strategy::{min_equivalent_fuel, Restriction};
 use crate::vehicle::current_a;
 
 /// The shooting stops refining `s0` when the bracket is this narrow (relative);
-/// what remains of the jump in `SoC_N` is resolved by mixing the two ends in time.
+/// what remains of the jump in `SoC_N` is resolved by splicing the two ends' paths.
 const BRACKET_RTOL: f64 = 1e-6;
+
+/// Trims tried per round before the path is kept as it is.
+const TRIM_TRIES: usize = 4;
+
+/// Rounds of trimming, each on the last one's result.
+const TRIM_ROUNDS: usize = 3;
+
+/// A trimmed path keeps its SoC this far above the lower limit.
+const SOC_LIMIT_MARGIN: f64 = 1e-4;
 
 /// Settings of the PMP shooting.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,7 +94,7 @@ pub struct PmpSettings {
     /// fuel is booked myopically: the pure constant-co-state Hamiltonian policy,
     /// identical to `ecms-const` without its heuristics.
     pub engine_costate: bool,
-    /// `SoC_N` may end this much above the target.
+    /// `SoC_N` may end this much above the target and still be `optimal`.
     pub soc_tolerance: f64,
     /// Largest `s0` tried when bracketing.
     pub s_max: f64,
@@ -78,7 +109,7 @@ impl Default for PmpSettings {
             engine_costate: true,
             soc_tolerance: 1e-4,
             s_max: 64.0,
-            max_iterations: 80,
+            max_iterations: 120,
         }
     }
 }
@@ -86,8 +117,7 @@ impl Default for PmpSettings {
 /// How the shooting ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PmpStatus {
-    /// `SoC_N` meets the target (within the tolerance, or at a jump of `SoC_N(s0)`
-    /// that no `s0` resolves further).
+    /// `SoC_N` ends within `soc_tolerance` above the target.
     Optimal,
     /// The constraint is inactive: `s0 = 0` already ends at or above the target.
     Inactive,
@@ -99,6 +129,13 @@ pub enum PmpStatus {
     /// The iteration budget ran out before the tolerance was met (the best
     /// feasible `s0` found is returned).
     IterationLimit,
+    /// The shooting converged on `s0`, but neither `s0` nor a splice of the paths
+    /// at its two ends lands within `soc_tolerance`: `SoC_N` ends `residual` above
+    /// the target, and the surplus charge was bought with fuel.
+    TargetMissed {
+        /// `SoC_N − SoC_final` (> `soc_tolerance`).
+        residual: f64,
+    },
 }
 
 impl PmpStatus {
@@ -109,7 +146,14 @@ impl PmpStatus {
             PmpStatus::Inactive => "inactive",
             PmpStatus::Unreachable { .. } => "unreachable",
             PmpStatus::IterationLimit => "iteration_limit",
+            PmpStatus::TargetMissed { .. } => "target_missed",
         }
+    }
+
+    /// Whether the solution is a valid reference: the target met within the
+    /// tolerance, or the constraint inactive.
+    pub fn is_optimal(&self) -> bool {
+        matches!(self, PmpStatus::Optimal | PmpStatus::Inactive)
     }
 }
 
@@ -124,10 +168,12 @@ pub struct PmpSolution {
     pub lambda0: f64,
     /// Simulations run.
     pub iterations: usize,
-    /// When `SoC_N(s0)` jumps over the target at `s0*` (tied candidates: a
-    /// singular arc), the policy runs `s0*` (upper end) until this step and the
-    /// lower end after it; both minimise the same Hamiltonian to 1e-6.
+    /// When `SoC_N(s0)` jumps over the target at `s0*`, the run follows the upper
+    /// end's path before this step and the lower end's from it on (see the module
+    /// documentation); both minimise the same Hamiltonian to 1e-6.
     pub switch_step: Option<usize>,
+    /// `SoC_N − SoC_final` of the returned run.
+    pub soc_residual: f64,
     /// `(s0, SoC_N)` of every simulation, in order.
     pub history: Vec<(f64, f64)>,
     /// The run at the returned `s0` (trajectory and metrics, strategy `pmp`).
@@ -140,30 +186,47 @@ pub struct PmpSolution {
 #[derive(Debug, Clone)]
 pub struct PmpPolicy {
     s0: f64,
-    /// From step `k` on, use this `s0` instead (see [`shoot`]'s mixing).
-    switch: Option<(usize, f64)>,
+    /// A path to follow instead of the Hamiltonian's choice (see [`shoot`]).
+    follow: Option<Splice>,
     dynamic: bool,
     /// Engine-state co-state `d_k`, k = 0..=N (empty: myopic start fuel).
     bias: Vec<f64>,
-    lambda: f64,
+    /// The SoC co-state of the dynamic variant; `None` before the first step.
+    lambda: Option<f64>,
     last: Option<(f64, f64)>,
+}
+
+/// The splice of two paths at the critical `s0`: `hi[k]` for `k < at`, `lo[k]`
+/// from `at` on, and at step `edit.0` candidate `edit.1` when set.
+#[derive(Debug, Clone)]
+struct Splice {
+    hi: Vec<usize>,
+    lo: Vec<usize>,
+    at: usize,
+    edit: Option<(usize, usize)>,
+}
+
+impl Splice {
+    fn index(&self, k: usize) -> Option<usize> {
+        match self.edit {
+            Some((step, i)) if step == k => Some(i),
+            _ if k < self.at => self.hi.get(k).copied(),
+            _ => self.lo.get(k).copied(),
+        }
+    }
 }
 
 impl PmpPolicy {
     /// Adds the engine-state co-state from the two-state backward recursion (see
     /// the module documentation).
     pub fn with_engine_state(mut self, table: &EngineStateTable) -> Self {
-        let s_of = |k: usize| match self.switch {
-            Some((ks, s_after)) if k >= ks => s_after,
-            _ => self.s0,
-        };
-        self.bias = table.costate(s_of);
+        let s0 = self.s0;
+        self.bias = table.costate(|_| s0);
         self
     }
 
-    /// The policy that switches to `s_after` at step `k`.
-    pub fn with_switch(mut self, k: usize, s_after: f64) -> Self {
-        self.switch = Some((k, s_after));
+    fn with_splice(mut self, splice: Splice) -> Self {
+        self.follow = Some(splice);
         self
     }
 
@@ -171,10 +234,10 @@ impl PmpPolicy {
     pub fn new(s0: f64, dynamic_costate: bool) -> Self {
         PmpPolicy {
             s0,
-            switch: None,
+            follow: None,
             dynamic: dynamic_costate,
             bias: Vec::new(),
-            lambda: f64::NAN,
+            lambda: None,
             last: None,
         }
     }
@@ -206,25 +269,18 @@ impl Strategy for PmpPolicy {
     }
 
     fn reset(&mut self, _trip: &TripInfo) {
-        self.lambda = f64::NAN;
+        self.lambda = None;
         self.last = None;
     }
 
     fn decide(&mut self, ctx: &StepContext) -> Option<usize> {
-        if let Some((k, s_after)) = self.switch {
-            if ctx.k == k {
-                // The co-state scales with s0; the switch is between two values
-                // within 1e-6 of each other.
-                self.lambda *= s_after / self.s0;
-                self.s0 = s_after;
-            }
-        }
         let per_s = lambda_per_s(ctx.model, ctx.soc);
-        if self.lambda.is_nan() {
-            self.lambda = 0.0 - self.s0 * lambda_per_s(ctx.model, ctx.trip.soc_init);
-        }
+        let s0 = self.s0;
+        let lambda_dyn = *self
+            .lambda
+            .get_or_insert_with(|| 0.0 - s0 * lambda_per_s(ctx.model, ctx.trip.soc_init));
         let (s, lambda) = if self.dynamic {
-            ((0.0 - self.lambda) / per_s, self.lambda)
+            ((0.0 - lambda_dyn) / per_s, lambda_dyn)
         } else {
             (self.s0, 0.0 - self.s0 * per_s)
         };
@@ -232,11 +288,17 @@ impl Strategy for PmpPolicy {
             engine_on_bias_g: self.bias.get(ctx.k + 1).copied().unwrap_or(0.0),
             ..Restriction::default()
         };
-        let (i, _) = min_equivalent_fuel(ctx, s, restriction)?;
+        let (own, _) = min_equivalent_fuel(ctx, s, restriction)?;
+        let i = self
+            .follow
+            .as_ref()
+            .and_then(|sp| sp.index(ctx.k))
+            .filter(|&i| i < ctx.table.len() && ctx.battery(i).is_ok())
+            .unwrap_or(own);
         self.last = Some((s, lambda));
         if self.dynamic {
             let d = soc_sensitivity(ctx.model, ctx.soc, ctx.table.power_w[i], ctx.table.dt_s());
-            self.lambda /= d;
+            self.lambda = Some(lambda_dyn / d);
         }
         Some(i)
     }
@@ -333,7 +395,18 @@ pub fn shoot(
 ) -> Result<PmpSolution, SimError> {
     let started = Instant::now();
     let target = model.vehicle.config.battery.soc_final;
+    let tol = settings.soc_tolerance;
     let mut history = Vec::new();
+    let engine_table = settings
+        .engine_costate
+        .then(|| EngineStateTable::new(model, cycle, tables));
+    let policy = |s0: f64| {
+        let p = PmpPolicy::new(s0, settings.dynamic_costate);
+        match &engine_table {
+            Some(table) => p.with_engine_state(table),
+            None => p,
+        }
+    };
     let run_policy = |mut policy: PmpPolicy,
                       history: &mut Vec<(f64, f64)>|
      -> Result<(f64, SimResult), SimError> {
@@ -343,26 +416,16 @@ pub fn shoot(
         history.push((s0, soc_n));
         Ok((soc_n - target, r))
     };
-    let engine_table = settings
-        .engine_costate
-        .then(|| EngineStateTable::new(model, cycle, tables));
-    let with_engine = |p: PmpPolicy| {
-        if let Some(table) = &engine_table {
-            p.with_engine_state(table)
-        } else {
-            p
-        }
-    };
-    let policy = |s0: f64| with_engine(PmpPolicy::new(s0, settings.dynamic_costate));
     let run = |s0: f64, history: &mut Vec<(f64, f64)>| run_policy(policy(s0), history);
-    let finish = |status, s0: f64, r: SimResult, history: Vec<(f64, f64)>| {
+    let finish = |status, s0: f64, r: SimResult, history: Vec<(f64, f64)>, switch_step| {
         let lambda0 = 0.0 - s0 * lambda_per_s(model, model.vehicle.config.battery.soc_init);
         PmpSolution {
             status,
             s0,
             lambda0,
             iterations: history.len(),
-            switch_step: None,
+            switch_step,
+            soc_residual: r.metrics.soc_final - target,
             history,
             run: r,
             solve_s: started.elapsed().as_secs_f64(),
@@ -371,10 +434,10 @@ pub fn shoot(
 
     let (f0, r0) = run(0.0, &mut history)?;
     if f0 >= 0.0 {
-        return Ok(finish(PmpStatus::Inactive, 0.0, r0, history));
+        return Ok(finish(PmpStatus::Inactive, 0.0, r0, history, None));
     }
     // Bracket: f(lo) < 0 ≤ f(hi).
-    let (mut lo, mut f_lo) = (0.0, f0);
+    let (mut lo, mut f_lo, mut r_lo) = (0.0, f0, r0);
     let mut hi = 1.0;
     let (mut f_hi, mut r_hi) = run(hi, &mut history)?;
     while f_hi < 0.0 {
@@ -385,21 +448,25 @@ pub fn shoot(
                 hi,
                 r_hi,
                 history,
+                None,
             ));
         }
-        (lo, f_lo) = (hi, f_hi);
+        (lo, f_lo, r_lo) = (hi, f_hi, r_hi);
         hi = (2.0 * hi).min(settings.s_max);
         (f_hi, r_hi) = run(hi, &mut history)?;
     }
     // Illinois regula falsi on the bracket; `w_lo`, `w_hi` are the (halved) weights.
     let (mut w_lo, mut w_hi) = (f_lo, f_hi);
     let mut side = 0i8;
-    let status = loop {
-        if f_hi <= settings.soc_tolerance || hi - lo <= BRACKET_RTOL * hi {
-            break PmpStatus::Optimal;
+    loop {
+        if f_hi <= tol {
+            return Ok(finish(PmpStatus::Optimal, hi, r_hi, history, None));
+        }
+        if hi - lo <= BRACKET_RTOL * hi {
+            break;
         }
         if history.len() >= settings.max_iterations {
-            break PmpStatus::IterationLimit;
+            return Ok(finish(PmpStatus::IterationLimit, hi, r_hi, history, None));
         }
         let mut c = (lo * w_hi - hi * w_lo) / (w_hi - w_lo);
         let width = hi - lo;
@@ -414,40 +481,178 @@ pub fn shoot(
             }
             side = 1;
         } else {
-            (lo, w_lo) = (c, fc);
+            (lo, w_lo, r_lo) = (c, fc, rc);
             if side == -1 {
                 w_hi *= 0.5;
             }
             side = -1;
         }
-    };
-    if status != PmpStatus::Optimal || f_hi <= settings.soc_tolerance {
-        return Ok(finish(status, hi, r_hi, history));
     }
-    // The bracket has collapsed on a jump of SoC_N(s0): mix the two policies in
-    // time. Switching from `hi` to `lo` at step k moves SoC_N from f(lo) (k = 0) to
-    // f(hi) (k = N); bisect for the earliest switch that still meets the target.
-    let (mut k_lo, mut k_hi) = (0usize, cycle.steps());
-    let mut switched = None;
-    while k_hi - k_lo > 1 && history.len() < settings.max_iterations {
+    let (residual, r, at) = splice(model, tables, tol, &r_lo, (f_hi, r_hi), |p| {
+        run_policy(policy(hi).with_splice(p), &mut history)
+    })?;
+    let status = if residual <= tol {
+        PmpStatus::Optimal
+    } else {
+        PmpStatus::TargetMissed { residual }
+    };
+    Ok(finish(status, hi, r, history, at))
+}
+
+/// Resolves a jump of `SoC_N(s0)` by splicing the paths of the bracket's ends
+/// (see the module documentation): `run_lo` ends below the target, `hi` =
+/// `(SoC_N − target, run)` at or above it. `run` simulates a spliced policy and
+/// returns its `SoC_N − target`. Returns the residual, the run and the splice step
+/// of the best run that meets the target (`hi`'s own, step `None`, when no splice
+/// does better).
+fn splice(
+    model: &Model,
+    tables: &[CandidateTable],
+    tol: f64,
+    run_lo: &SimResult,
+    hi: (f64, SimResult),
+    mut run: impl FnMut(Splice) -> Result<(f64, SimResult), SimError>,
+) -> Result<(f64, SimResult, Option<usize>), SimError> {
+    let path = |r: &SimResult| -> Vec<usize> {
+        let samples = &r.trajectory.samples;
+        samples[..samples.len() - 1]
+            .iter()
+            .map(|s| s.candidate)
+            .collect()
+    };
+    let (p_hi, p_lo) = (path(&hi.1), path(run_lo));
+    let differs = |(a, b): (&usize, &usize)| a != b;
+    let (Some(first), Some(last)) = (
+        p_hi.iter().zip(&p_lo).position(differs),
+        p_hi.iter().zip(&p_lo).rposition(differs),
+    ) else {
+        return Ok((hi.0, hi.1, None));
+    };
+    let spliced = |at: usize, edit: Option<(usize, usize)>| Splice {
+        hi: p_hi.clone(),
+        lo: p_lo.clone(),
+        at,
+        edit,
+    };
+    // Splicing at `first` is `lo`'s path (below the target), at `last + 1` `hi`'s:
+    // bisect for adjacent splices on either side of the target.
+    // `SoC_N` need not be monotone in the splice step (the two paths may differ
+    // in both directions), so the bisection keeps the best run that meets the
+    // target apart from the bracket's upper end.
+    let (mut k_lo, mut k_hi) = (first, last + 1);
+    let (mut f_best, mut r_best, mut at_best) = (hi.0, hi.1, None);
+    while k_hi - k_lo > 1 {
         let k = k_lo + (k_hi - k_lo) / 2;
-        let p = with_engine(PmpPolicy::new(hi, settings.dynamic_costate).with_switch(k, lo));
-        let (fk, rk) = run_policy(p, &mut history)?;
+        let (fk, rk) = run(spliced(k, None))?;
         if fk >= 0.0 {
-            k_hi = k;
-            switched = Some(rk);
-            if fk <= settings.soc_tolerance {
-                break;
+            if fk < f_best {
+                (f_best, r_best, at_best) = (fk, rk, Some(k));
             }
+            k_hi = k;
         } else {
             k_lo = k;
         }
     }
-    let (r, switch_step) = match switched {
-        Some(r) => (r, Some(k_hi)),
-        None => (r_hi, None),
+    if f_best <= tol {
+        return Ok((f_best, r_best, at_best));
+    }
+    let base_at = at_best.unwrap_or(last + 1);
+    let (f_trim, r_trim) = trim(model, tables, tol, f_best, r_best, &mut run)?;
+    let at = if f_trim < f_best {
+        Some(base_at)
+    } else {
+        at_best
     };
-    let mut sol = finish(PmpStatus::Optimal, hi, r, history);
-    sol.switch_step = switch_step;
-    Ok(sol)
+    Ok((f_trim, r_trim, at))
+}
+
+/// Trims what is left above the target (`f`, with run `r`) at one step at a time:
+/// of every step's candidates, the one that saves the most fuel (start fuel of
+/// this step and the next included) while the charge it gives up, predicted from
+/// this step's SoC change, leaves `SoC_N` at or above the target. Between two
+/// neighbouring splices this is the choice at the one step where they differ;
+/// elsewhere a smaller torque split in an engine-on phase. Each trim replays the
+/// run's own path (where a spliced candidate was not feasible, the Hamiltonian
+/// chose) changed at the one step; up to [`TRIM_ROUNDS`] trims build on each other.
+fn trim(
+    model: &Model,
+    tables: &[CandidateTable],
+    tol: f64,
+    mut f: f64,
+    mut r: SimResult,
+    run: &mut impl FnMut(Splice) -> Result<(f64, SimResult), SimError>,
+) -> Result<(f64, SimResult), SimError> {
+    let start_g = model.vehicle.engine.start_fuel_g;
+    let soc_min = model.vehicle.config.battery.soc_min;
+    for _ in 0..TRIM_ROUNDS {
+        if f <= tol {
+            break;
+        }
+        let (samples, battery) = (&r.trajectory.samples, &r.trajectory.battery);
+        let n = battery.len();
+        // A trim lowers the SoC of every later step by up to `f`: only after the
+        // path's last approach to the lower SoC limit, where no later step can
+        // then cross it.
+        let first_free = (0..n)
+            .rev()
+            .find(|&k| samples[k + 1].soc - f <= soc_min + SOC_LIMIT_MARGIN)
+            .map_or(0, |k| k + 1);
+        // (fuel change, predicted SoC_N − target, step, candidate)
+        let mut options: Vec<(f64, f64, usize, usize)> = Vec::new();
+        for (k, t) in tables.iter().enumerate().take(n).skip(first_free) {
+            let on_before = k > 0 && samples[k - 1].engine_on;
+            let on_after = k + 1 < n && samples[k + 1].engine_on;
+            let fuel = |i: usize| {
+                let on = t.engine_on[i];
+                t.fuel_g[i]
+                    + if on && !on_before { start_g } else { 0.0 }
+                    + if !on && on_after { start_g } else { 0.0 }
+            };
+            let (fuel_applied, next) = (fuel(samples[k].candidate), battery[k].soc_next);
+            for i in 0..t.len() {
+                let Ok(b) = model
+                    .vehicle
+                    .battery
+                    .step(samples[k].soc, t.power_w[i], t.dt_s())
+                else {
+                    continue;
+                };
+                let predicted = f + (b.soc_next - next);
+                if predicted < f {
+                    options.push((fuel(i) - fuel_applied, predicted, k, i));
+                }
+            }
+        }
+        let path: Vec<usize> = samples[..n].iter().map(|s| s.candidate).collect();
+        // The prediction ignores how the later steps' currents shift with the
+        // SoC (up to 1e-4): aim a quarter of the tolerance above the target, and
+        // above it by the error seen when a try falls short.
+        let mut aim = tol / 4.0;
+        let mut improved = None;
+        for _ in 0..TRIM_TRIES {
+            let Some(&(_, predicted, k, i)) = options
+                .iter()
+                .filter(|o| o.1 >= aim)
+                .min_by(|a, b| a.0.total_cmp(&b.0).then((a.2, a.3).cmp(&(b.2, b.3))))
+            else {
+                break;
+            };
+            let (fe, re) = run(Splice {
+                hi: Vec::new(),
+                lo: path.clone(),
+                at: 0,
+                edit: Some((k, i)),
+            })?;
+            if (0.0..f).contains(&fe) {
+                improved = Some((fe, re));
+                break;
+            }
+            aim = predicted + (predicted - fe).max(0.0) + tol / 4.0;
+        }
+        match improved {
+            Some((fe, re)) => (f, r) = (fe, re),
+            None => break,
+        }
+    }
+    Ok((f, r))
 }
