@@ -48,7 +48,7 @@ fn bench(c: &mut Criterion) {
             soc_step: step,
             ..DpSettings::default()
         };
-        let evals = solve_dp(&p, &settings, &|_| {}).evaluations;
+        let evals = solve_dp(&p, &settings, &|_| {}).unwrap().evaluations;
         g.throughput(Throughput::Elements(evals));
         for threads in thread_counts() {
             let pool = pool(threads);
@@ -57,7 +57,7 @@ fn bench(c: &mut Criterion) {
                 format!("{} points", ((0.85 / step).round() as usize) + 1),
             );
             g.bench_with_input(id, &p, |b, p| {
-                b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).cost_to_go_g))
+                b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).unwrap().cost_to_go_g))
             });
         }
     }
@@ -66,7 +66,7 @@ fn bench(c: &mut Criterion) {
     // The full DP of WLTC 3b at 0.1 %.
     let p = Problem::build(&model, &wltc, 0.001).expect("feasible");
     let settings = DpSettings::default();
-    let sol = solve_dp(&p, &settings, &|_| {});
+    let sol = solve_dp(&p, &settings, &|_| {}).unwrap();
     eprintln!("wltc3b at 0.1 %: {} evaluations per solve", sol.evaluations);
     let mut g = c.benchmark_group("dp_full");
     g.sample_size(10);
@@ -76,7 +76,7 @@ fn bench(c: &mut Criterion) {
         g.bench_with_input(
             BenchmarkId::new(format!("threads{threads}"), "wltc3b_0.1%"),
             &p,
-            |b, p| b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).fuel_g)),
+            |b, p| b.iter(|| pool.install(|| solve_dp(p, &settings, &|_| {}).unwrap().fuel_g)),
         );
     }
     // The machine's ceiling under the same sustained load: as many independent
@@ -93,7 +93,7 @@ fn bench(c: &mut Criterion) {
                     std::thread::scope(|scope| {
                         for single in &singles {
                             scope.spawn(|| {
-                                single.install(|| solve_dp(p, &settings, &|_| {}).fuel_g)
+                                single.install(|| solve_dp(p, &settings, &|_| {}).unwrap().fuel_g)
                             });
                         }
                     })

@@ -19,6 +19,7 @@ fn bench(c: &mut Criterion) {
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),
         convex: false,
+        max_memory_bytes: emsbench::limits::DEFAULT_MAX_MEMORY_BYTES,
     };
     let cases = spec.cycles.len() * spec.strategies.len();
     let mut g = c.benchmark_group("run");

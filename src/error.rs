@@ -63,14 +63,44 @@ pub enum CycleError {
         value: String,
     },
     /// A speed is negative.
-    #[error("{file}:{line}: negative speed {value} (speeds must be ≥ 0)")]
+    #[error("{file}:{line}: column `{column}`: negative speed {value} (speeds must be ≥ 0)")]
     NegativeSpeed {
         /// The file.
         file: String,
         /// 1-based line number.
         line: u64,
-        /// The value as read.
-        value: f64,
+        /// The column, in the file's own unit (`speed_kmh`, `speed_mps`, …).
+        column: String,
+        /// The value as written.
+        value: String,
+    },
+    /// A path that exists but is not a file.
+    #[error("`{path}` is a directory, not a cycle file: give a CSV file inside it (`time_s,speed_mps[,grade]`) or a built-in name")]
+    NotAFile {
+        /// The path.
+        path: String,
+    },
+    /// A composition's repeat count is not a whole number ≥ 1.
+    #[error("`{spec}`: the repeat count `{count}` of `{part}` must be a whole number ≥ 1 (as in `nedc*8`)")]
+    BadRepeat {
+        /// The whole composition.
+        spec: String,
+        /// The part with the count.
+        part: String,
+        /// The count as written.
+        count: String,
+    },
+    /// A cycle longer than the library takes.
+    #[error("`{name}` has {steps} steps, more than the {max} a cycle may have (about {days:.0} days at 1 Hz); use fewer repeats or a coarser time step")]
+    TooLong {
+        /// The cycle.
+        name: String,
+        /// Its steps.
+        steps: usize,
+        /// The limit.
+        max: usize,
+        /// The limit in days at 1 Hz.
+        days: f64,
     },
     /// Time does not strictly increase.
     #[error("{file}:{line}: time {time_s} s does not increase (previous row: {previous_s} s); times must be strictly increasing")]

@@ -38,6 +38,7 @@ pub mod convex;
 pub mod cycle;
 pub mod error;
 pub mod io;
+pub mod limits;
 pub mod model;
 pub mod plot;
 pub mod report;

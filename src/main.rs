@@ -182,6 +182,10 @@ struct DpArgs {
     /// optimisation (it is still charged to the reported fuel).
     #[arg(long)]
     no_engine_state: bool,
+    /// Largest allocation of the solve [GB] (default 8.6 GB = 8 GiB); a larger
+    /// one is refused with its estimate before anything is allocated.
+    #[arg(long, value_name = "GB")]
+    max_memory: Option<f64>,
     /// Write the metrics and solver figures as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -211,6 +215,9 @@ struct RunArgs {
     /// DP grid spacing.
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    /// Largest allocation of one DP solve [GB] (default 8.6 GB = 8 GiB).
+    #[arg(long, value_name = "GB")]
+    max_memory: Option<f64>,
     /// Skip the report's extra experiments (the trip-distance estimate study and
     /// the equivalence-factor sweep); the gap tables and charts stay.
     #[arg(long)]
@@ -228,6 +235,9 @@ struct ConvexArgs {
     /// SoC grid spacing of the DP (the schedule, and the figure compared with).
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    /// Largest allocation of the DP solve [GB] (default 8.6 GB = 8 GiB).
+    #[arg(long, value_name = "GB")]
+    max_memory: Option<f64>,
     /// Engine on/off schedule: `dp`, or a causal strategy's run (rule-cdcs,
     /// ecms-blended, ecms-cdcs, aecms).
     #[arg(long, default_value = "dp", value_name = "dp|STRATEGY")]
@@ -518,6 +528,36 @@ fn peak_memory_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// `--soc-step` against the vehicle's SoC window (the one range every command
+/// shares, [`emsbench::limits::check_soc_step`]).
+fn check_soc_step(model: &Model, step: f64) -> Result<()> {
+    let b = &model.vehicle.config.battery;
+    emsbench::limits::check_soc_step("--soc-step", step, b.soc_min, b.soc_max)?;
+    Ok(())
+}
+
+/// `--max-memory GB` in bytes, or the default.
+fn max_memory(gb: Option<f64>) -> Result<u64> {
+    Ok(match gb {
+        Some(gb) => emsbench::limits::max_memory_bytes(gb)?,
+        None => emsbench::limits::DEFAULT_MAX_MEMORY_BYTES,
+    })
+}
+
+/// Warns when the DP's grid tolerance at `soc_step` exceeds 1 %: its optimum may
+/// then lie that far above the true one, and every gap inherits the error.
+fn warn_grid_tolerance(soc_step: f64) {
+    let tol = solver::grid_tolerance(soc_step);
+    if tol > emsbench::limits::GRID_TOLERANCE_WARN {
+        eprintln!(
+            "warning: at --soc-step {soc_step} the DP's grid tolerance is {:.1} % (the optimum on \
+             this grid may lie that far above the true one); 0.001 (0.1 % SoC, tolerance 0.5 %) \
+             is the default",
+            100.0 * tol
+        );
+    }
+}
+
 /// A progress bar on stderr, hidden when stderr is not a terminal.
 fn progress_bar(len: usize, what: &str) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr());
@@ -542,27 +582,46 @@ fn dp(a: &DpArgs) -> Result<()> {
         }
         (None, Some(spec)) => {
             let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+            let step = a.soc_step.unwrap_or(0.001);
+            check_soc_step(&model, step)?;
             let cycle = load_cycle(spec)?;
+            // Refused before the candidate tables are built, not after.
+            let b = &model.vehicle.config.battery;
+            let settings = DpSettings {
+                soc_step: step,
+                engine_state: !a.no_engine_state,
+                ..DpSettings::default()
+            };
+            emsbench::limits::check_memory(
+                format!(
+                    "the DP on `{spec}` ({} steps at --soc-step {step})",
+                    cycle.steps()
+                ),
+                solver::dp::memory_estimate_for(cycle.steps(), b.soc_max - b.soc_min, &settings),
+                max_memory(a.max_memory)?,
+                "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
+            )?;
             let tables = model.tables(&cycle)?;
-            let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step.unwrap_or(0.001));
+            let p = Problem::from_tables(&model, &cycle, &tables, step);
             (p, Some((model, cycle, tables)))
         }
         (None, None) => anyhow::bail!("give --cycle NAME|FILE or --problem FILE"),
     };
     let step = problem.soc.step;
-    anyhow::ensure!(
-        step > 0.0 && step <= problem.soc.max - problem.soc.min,
-        "--soc-step must lie in (0, SoC window], got {step}"
-    );
     let settings = DpSettings {
         soc_step: step,
         engine_state: !a.no_engine_state,
+        max_memory_bytes: max_memory(a.max_memory)?,
         ..DpSettings::default()
     };
+    solver::dp::check(&problem, &settings)?;
+    warn_grid_tolerance(step);
     let bar = progress_bar(problem.steps.len(), "dp backward");
-    let sol = solver::solve_dp(&problem, &settings, &|done| bar.set_position(done as u64));
+    let sol = solver::solve_dp(&problem, &settings, &|done| bar.set_position(done as u64))?;
     bar.finish_and_clear();
-    let pm = sol.metrics(&problem);
+    let pm = sol
+        .metrics(&problem)
+        .context("internal error: the DP's path does not match its problem")?;
     let (status, reason, infeasible_step) = match &sol.status {
         DpStatus::Optimal => ("optimal", None, None),
         DpStatus::Infeasible {
@@ -627,6 +686,8 @@ fn dp(a: &DpArgs) -> Result<()> {
     out["reason"] = serde_json::json!(reason);
     out["infeasible_step"] = serde_json::json!(infeasible_step);
     out["soc_step"] = serde_json::json!(sol.soc_step);
+    out["grid_tolerance"] = serde_json::json!(solver::grid_tolerance(sol.soc_step));
+    out["simd"] = serde_json::json!(sol.simd);
     out["soc_points"] = serde_json::json!(sol.soc_points);
     out["engine_states"] = serde_json::json!(sol.engine_states);
     out["evaluations"] = serde_json::json!(sol.evaluations);
@@ -807,11 +868,9 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let vehicle = load_vehicle(a.vehicle.as_deref())?;
     let settings = load_settings(a.settings.as_deref())?;
-    anyhow::ensure!(
-        a.soc_step > 0.0 && a.soc_step < 0.5,
-        "--soc-step must lie in (0, 0.5), got {}",
-        a.soc_step
-    );
+    let model = Model::new(vehicle);
+    check_soc_step(&model, a.soc_step)?;
+    let max_memory_bytes = max_memory(a.max_memory)?;
     let cycles = a
         .cycles
         .clone()
@@ -828,6 +887,28 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             );
         }
     }
+    // Every cycle is resolved, and its DP's memory estimated, before the first
+    // solve: a typo is one message, not the same failure once per strategy.
+    let dp_settings = DpSettings {
+        soc_step: a.soc_step,
+        max_memory_bytes,
+        ..DpSettings::default()
+    };
+    let b = &model.vehicle.config.battery;
+    for c in &cycles {
+        let cycle = load_cycle(c).with_context(|| format!("--cycles: `{c}`"))?;
+        emsbench::limits::check_memory(
+            format!(
+                "the DP on `{c}` ({} steps at --soc-step {})",
+                cycle.steps(),
+                a.soc_step
+            ),
+            solver::dp::memory_estimate_for(cycle.steps(), b.soc_max - b.soc_min, &dp_settings),
+            max_memory_bytes,
+            "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
+        )?;
+    }
+    warn_grid_tolerance(a.soc_step);
     let strategies = a.strategies.clone().unwrap_or_else(|| {
         emsbench::run::DEFAULT_STRATEGIES
             .iter()
@@ -880,12 +961,12 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             eprintln!("\ninterrupted: finishing the running cases, then writing the summary (Ctrl-C again to quit now)");
         });
     }
-    let model = Model::new(vehicle);
     let spec = emsbench::run::RunSpec {
         cycles,
         strategies,
         soc_step: a.soc_step,
         settings: settings.clone(),
+        max_memory_bytes,
         convex: !a.no_experiments,
         estimate_errors_pct: if a.no_experiments {
             Vec::new()
@@ -1110,26 +1191,24 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
 fn convex(a: &ConvexArgs) -> Result<()> {
     use emsbench::convex::{cross_check, CrossCheck, Schedule};
     anyhow::ensure!(
-        a.soc_step > 0.0 && a.soc_step < 0.5,
-        "--soc-step must lie in (0, 0.5), got {}",
-        a.soc_step
-    );
-    anyhow::ensure!(
         a.schedule == "dp"
             || (strategy::NAMES.contains(&a.schedule.as_str()) && a.schedule != "ecms-const"),
         "--schedule must be dp, rule-cdcs, ecms-blended, ecms-cdcs or aecms, got `{}`",
         a.schedule
     );
     let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+    check_soc_step(&model, a.soc_step)?;
     let cycle = load_cycle(&a.cycle)?;
     let settings = load_settings(a.settings.as_deref())?;
     let tables = model.tables(&cycle)?;
     let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step);
     let dp_settings = DpSettings {
         soc_step: a.soc_step,
+        max_memory_bytes: max_memory(a.max_memory)?,
         ..DpSettings::default()
     };
-    let dp = solver::solve_dp(&p, &dp_settings, &|_| {});
+    warn_grid_tolerance(a.soc_step);
+    let dp = solver::solve_dp(&p, &dp_settings, &|_| {})?;
     if let DpStatus::Infeasible { step, reason, .. } = &dp.status {
         eprintln!("error: the DP is infeasible at step {step}: {reason}");
         return Err(Infeasible.into());
@@ -1445,11 +1524,8 @@ fn run(cli: Cli) -> Result<()> {
             soc_step,
             output,
         } => {
-            anyhow::ensure!(
-                soc_step > 0.0 && soc_step < 1.0,
-                "--soc-step must lie in (0, 1), got {soc_step}"
-            );
             let model = Model::new(load_vehicle(vehicle.as_deref())?);
+            check_soc_step(&model, soc_step)?;
             let cycle = load_cycle(&cycle)?;
             let problem = Problem::build(&model, &cycle, soc_step)?;
             let text = serde_json::to_string(&problem.to_file())?;

@@ -54,6 +54,8 @@ pub struct RunSpec {
     /// Run the convex cross-check on the DP's schedule on every cycle whose DP
     /// ends on the SoC target.
     pub convex: bool,
+    /// Largest allocation one DP solve may make [bytes].
+    pub max_memory_bytes: u64,
 }
 
 /// The convex cross-check on one cycle (see [`crate::convex`]).
@@ -260,9 +262,13 @@ fn run_case(
             let p = Problem::from_tables(model, cycle, tables, spec.soc_step);
             let settings = DpSettings {
                 soc_step: spec.soc_step,
+                max_memory_bytes: spec.max_memory_bytes,
                 ..DpSettings::default()
             };
-            let sol = solver::solve_dp(&p, &settings, &|_| {});
+            let sol = match solver::solve_dp(&p, &settings, &|_| {}) {
+                Ok(sol) => sol,
+                Err(e) => return failed(name, strategy, "error", e.to_string(), elapsed()),
+            };
             if let DpStatus::Infeasible {
                 step,
                 time_s,

@@ -141,7 +141,7 @@ fn bad_cycles_fail_cleanly() {
         (
             "neg.csv",
             "time_s,speed_kmh\n0,0\n1,-5\n",
-            "neg.csv:3: negative speed",
+            "neg.csv:3: column `speed_kmh`: negative speed -5",
         ),
         ("empty.csv", "", "empty.csv: the cycle is empty"),
         (
@@ -486,7 +486,7 @@ fn pmp_sweep_and_ecms_strategies_from_the_command_line() {
     assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
     fails_with(
         &["sweep", "--s-min", "3", "--s-max", "2"],
-        "invalid sweep range",
+        "--s-max must be a finite number above --s-min",
     );
 }
 
@@ -764,7 +764,7 @@ fn convex_names_a_bad_cycle() {
     fails_with(&["convex", "--cycle", "no-such-cycle"], "no-such-cycle");
     fails_with(
         &["convex", "--cycle", "udds", "--soc-step", "0"],
-        "--soc-step must lie in (0, 0.5)",
+        "--soc-step must be a number in (0,",
     );
 }
 

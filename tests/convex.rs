@@ -26,7 +26,7 @@ fn trip7() -> (Model, DriveCycle, Vec<CandidateTable>, DpSolution) {
     let trip = cycle::resolve("trip7").unwrap();
     let tables = model.tables(&trip).unwrap();
     let p = Problem::from_tables(&model, &trip, &tables, STEP);
-    let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {});
+    let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {}).unwrap();
     (model, trip, tables, dp)
 }
 

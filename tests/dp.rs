@@ -27,7 +27,7 @@ fn solve_in_pool(p: &Problem, s: &DpSettings, threads: usize) -> emsbench::solve
         .num_threads(threads)
         .build()
         .unwrap();
-    pool.install(|| solve_dp(p, s, &|_| {}))
+    pool.install(|| solve_dp(p, s, &|_| {}).unwrap())
 }
 
 #[test]
@@ -52,7 +52,7 @@ fn simd_build_gives_the_same_bits() {
     let model = Model::new(Vehicle::builtin());
     let c = cycle::builtin("us06").unwrap();
     let p = Problem::build(&model, &c, 0.002).unwrap();
-    let a = solve_dp(&p, &settings(0.002), &|_| {});
+    let a = solve_dp(&p, &settings(0.002), &|_| {}).unwrap();
     let b = solve_dp(
         &p,
         &DpSettings {
@@ -60,7 +60,8 @@ fn simd_build_gives_the_same_bits() {
             ..settings(0.002)
         },
         &|_| {},
-    );
+    )
+    .unwrap();
     assert_eq!(a.cost_to_go_g.to_bits(), b.cost_to_go_g.to_bits());
     assert_eq!(a.fuel_g.to_bits(), b.fuel_g.to_bits());
     assert_eq!(a.path, b.path);
@@ -72,7 +73,7 @@ fn pruning_never_changes_the_optimum() {
     for name in ["wltc3b", "us06", "artemis-urban"] {
         let c = cycle::builtin(name).unwrap();
         let p = Problem::build(&model, &c, 0.002).unwrap();
-        let pruned = solve_dp(&p, &settings(0.002), &|_| {});
+        let pruned = solve_dp(&p, &settings(0.002), &|_| {}).unwrap();
         let full = solve_dp(
             &p,
             &DpSettings {
@@ -80,7 +81,8 @@ fn pruning_never_changes_the_optimum() {
                 ..settings(0.002)
             },
             &|_| {},
-        );
+        )
+        .unwrap();
         assert!(pruned.pruned_stages > 0, "{name}: the rule never applied");
         assert_eq!(
             pruned.cost_to_go_g.to_bits(),
@@ -99,8 +101,8 @@ fn exported_problem_gives_the_same_optimum() {
     let p = Problem::build(&model, &c, 0.002).unwrap();
     let text = serde_json::to_string(&p.to_file()).unwrap();
     let back = Problem::from_json(&text, "udds.json").unwrap();
-    let a = solve_dp(&p, &settings(0.002), &|_| {});
-    let b = solve_dp(&back, &settings(0.002), &|_| {});
+    let a = solve_dp(&p, &settings(0.002), &|_| {}).unwrap();
+    let b = solve_dp(&back, &settings(0.002), &|_| {}).unwrap();
     assert_eq!(a.fuel_g.to_bits(), b.fuel_g.to_bits());
     assert_eq!(a.path, b.path);
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -140,7 +142,7 @@ fn exported_problem_gives_the_same_optimum() {
 fn low_start() -> Model {
     let mut cfg = VehicleConfig::builtin();
     cfg.battery.soc_init = 0.30;
-    Model::new(Vehicle::from_config(cfg))
+    Model::new(Vehicle::from_config(cfg).unwrap())
 }
 
 #[test]
@@ -151,7 +153,7 @@ fn grid_refinement_converges() {
         .iter()
         .map(|&step| {
             let p = Problem::build(&model, &c, step).unwrap();
-            let s = solve_dp(&p, &settings(step), &|_| {});
+            let s = solve_dp(&p, &settings(step), &|_| {}).unwrap();
             assert_eq!(s.status, DpStatus::Optimal);
             assert!(*s.soc.last().unwrap() >= 0.2 - SOC_TOL);
             s.fuel_g
@@ -178,7 +180,7 @@ fn dp_is_below_rule_cdcs_on_every_cycle_and_trip() {
         let c = cycle::builtin(name).unwrap();
         let tables = model.tables(&c).unwrap();
         let p = Problem::from_tables(&model, &c, &tables, 0.002);
-        let sol = solve_dp(&p, &settings(0.002), &|_| {});
+        let sol = solve_dp(&p, &settings(0.002), &|_| {}).unwrap();
         assert_eq!(sol.status, DpStatus::Optimal, "{name}");
         let soc_n = *sol.soc.last().unwrap();
         assert!(soc_n >= 0.2 - SOC_TOL, "{name}: final SoC {soc_n}");
@@ -214,10 +216,10 @@ fn infeasible_problems_are_reported() {
     // Unreachable target: end at 95 % after starting at 90 % on a short cycle.
     let mut cfg = VehicleConfig::builtin();
     cfg.battery.soc_final = 0.95;
-    let model = Model::new(Vehicle::from_config(cfg));
+    let model = Model::new(Vehicle::from_config(cfg).unwrap());
     let c = cycle::builtin("udds").unwrap();
     let p = Problem::build(&model, &c, 0.002).unwrap();
-    let s = solve_dp(&p, &settings(0.002), &|_| {});
+    let s = solve_dp(&p, &settings(0.002), &|_| {}).unwrap();
     match s.status {
         DpStatus::Infeasible { step, reason, .. } => {
             assert_eq!(step, c.steps());

@@ -79,7 +79,7 @@ fn heavy() -> Model {
     let mut cfg = VehicleConfig::builtin();
     cfg.chassis.mass_kg += 300.0;
     cfg.chassis.drag_coefficient *= 1.3;
-    Model::new(Vehicle::from_config(cfg))
+    Model::new(Vehicle::from_config(cfg).unwrap())
 }
 
 struct Outcome {
@@ -102,7 +102,8 @@ fn compare(model: &Model, c: &DriveCycle, label: &str) -> Outcome {
             ..DpSettings::default()
         },
         &|_| {},
-    );
+    )
+    .unwrap();
     assert_eq!(dp.status, DpStatus::Optimal, "{label}");
     let pmp = shoot_pmp(
         model,

@@ -40,7 +40,8 @@ fn evaluate(model: &Model, name: &'static str) -> TripResult {
             ..DpSettings::default()
         },
         &|_| {},
-    );
+    )
+    .unwrap();
     assert_eq!(dp.status, DpStatus::Optimal, "{name}");
     let opts = SimOptions::default();
     let pmp = shoot_pmp(model, &c, &tables, &PmpSettings::default(), &opts).unwrap();
@@ -165,7 +166,7 @@ fn pmp_constraint_inactive_and_unreachable() {
     // A minute at rest cannot lift SoC from 90 % to 94 %.
     let mut cfg = VehicleConfig::builtin();
     cfg.battery.soc_final = 0.94;
-    let model = Model::new(Vehicle::from_config(cfg));
+    let model = Model::new(Vehicle::from_config(cfg).unwrap());
     let rest = DriveCycle::new(
         "rest",
         (0..=60).map(f64::from).collect(),
@@ -214,7 +215,8 @@ fn dynamic_costate_also_meets_the_target_near_dp() {
             ..DpSettings::default()
         },
         &|_| {},
-    );
+    )
+    .unwrap();
     let gap = (m.fuel_corrected_g - dp.fuel_g) / dp.fuel_g;
     println!(
         "trip7 dynamic co-state: {:.1} g vs dp {:.1} g",

@@ -130,11 +130,9 @@ pub enum SweepError {
     /// A run failed.
     #[error(transparent)]
     Sim(#[from] SimError),
-    /// The range is not a range.
-    #[error(
-        "invalid sweep range: s from {0} to {1} in steps of {2} (need 0 ≤ s_min < s_max, step > 0)"
-    )]
-    Range(f64, f64, f64),
+    /// A setting is out of its range (the s range, the start SoC).
+    #[error(transparent)]
+    Range(#[from] crate::limits::RangeError),
     /// Too few distinct points on one side.
     #[error("the sweep gives {found} distinct {side} runs, 2 are needed for a line: widen the range of s (now {s_min} to {s_max})")]
     TooFewPoints {
@@ -158,10 +156,11 @@ pub fn sweep(
     settings: &SweepSettings,
 ) -> Result<SweepResult, SweepError> {
     let st = settings;
-    if !(st.s_min >= 0.0 && st.s_max > st.s_min && st.s_step > 0.0) {
-        return Err(SweepError::Range(st.s_min, st.s_max, st.s_step));
-    }
+    let count = crate::limits::check_s_range(st.s_min, st.s_max, st.s_step)?;
     let v = &model.vehicle;
+    if let Some(soc) = st.soc_start {
+        crate::limits::check_soc("--soc-start", soc, v.battery.soc_min, v.battery.soc_max)?;
+    }
     let soc_start = st
         .soc_start
         .unwrap_or(v.config.battery.soc_final + 0.15)
@@ -170,7 +169,6 @@ pub fn sweep(
         soc_init: Some(soc_start),
         ..SimOptions::default()
     };
-    let count = ((st.s_max - st.s_min) / st.s_step + 1e-9).floor() as usize + 1;
     let mut points = Vec::with_capacity(count);
     for j in 0..count {
         let s = st.s_min + j as f64 * st.s_step;

@@ -152,7 +152,9 @@ fn measure(
     let ticks = cpu_ticks();
     for _ in 0..repeats.max(1) {
         let t = Instant::now();
-        let sol = pool.install(|| solve_dp(&p, &settings, &|_| {}));
+        let sol = pool
+            .install(|| solve_dp(&p, &settings, &|_| {}))
+            .map_err(|e| e.to_string())?;
         times.push(t.elapsed().as_secs_f64());
         evaluations = sol.evaluations;
         points = sol.soc_points;
@@ -212,6 +214,8 @@ pub fn thread_scaling(
     let many = pool(threads)?;
     let singles: Vec<rayon::ThreadPool> =
         (0..threads).map(|_| pool(1)).collect::<Result<_, _>>()?;
+    // Refused (memory, step) before any timing: the timed solves then run.
+    crate::solver::dp::check(p, settings).map_err(|e| e.to_string())?;
     let mut times: [Vec<f64>; 3] = Default::default();
     let mut ticks = [(0u64, 0u64); 3];
     let mut known = true;
@@ -231,16 +235,19 @@ pub fn thread_scaling(
     };
     for _ in 0..rounds {
         timed(0, &mut || {
-            let sol = one.install(|| solve_dp(p, settings, &|_| {}));
-            (soc_points, evaluations) = (sol.soc_points, sol.evaluations);
+            if let Ok(sol) = one.install(|| solve_dp(p, settings, &|_| {})) {
+                (soc_points, evaluations) = (sol.soc_points, sol.evaluations);
+            }
         });
         timed(1, &mut || {
-            many.install(|| solve_dp(p, settings, &|_| {}));
+            let _ = many.install(|| solve_dp(p, settings, &|_| {}));
         });
         timed(2, &mut || {
             std::thread::scope(|scope| {
                 for single in &singles {
-                    scope.spawn(move || single.install(|| solve_dp(p, settings, &|_| {})));
+                    scope.spawn(move || {
+                        let _ = single.install(|| solve_dp(p, settings, &|_| {}));
+                    });
                 }
             });
         });
@@ -275,7 +282,7 @@ pub fn study(
     on_point: &dyn Fn(&ScalingPoint),
 ) -> Result<Vec<ScalingPoint>, String> {
     let base = VehicleConfig::builtin();
-    let model = Model::new(Vehicle::from_config(base.clone()));
+    let model = Model::new(Vehicle::from_config(base.clone()).map_err(|e| e.to_string())?);
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let u1 = base.control.u1_step;
     // (factor, setting, cycle, soc_step, u1_step, threads)
@@ -315,7 +322,7 @@ pub fn study(
         let m = if (du - u1).abs() > f64::EPSILON {
             let mut cfg = base.clone();
             cfg.control.u1_step = du;
-            Model::new(Vehicle::from_config(cfg))
+            Model::new(Vehicle::from_config(cfg).map_err(|e| e.to_string())?)
         } else {
             model.clone()
         };

@@ -116,6 +116,7 @@ pub fn parse_csv<R: Read>(reader: R, file: &str) -> Result<DriveCycle, CycleErro
             ));
         }
         let (mut t, mut v, mut g) = (f64::NAN, f64::NAN, 0.0);
+        let mut speed_cell = ("speed_mps", String::new());
         for (cell, (&c, header)) in record.iter().zip(columns.iter().zip(headers.iter())) {
             let header = header.trim_start_matches('\u{feff}');
             let value: f64 = cell.parse().map_err(|_| {
@@ -131,8 +132,14 @@ pub fn parse_csv<R: Read>(reader: R, file: &str) -> Result<DriveCycle, CycleErro
             }
             match c {
                 Column::Time => t = value,
-                Column::SpeedMps => v = value,
-                Column::SpeedKmh => v = value / 3.6,
+                Column::SpeedMps | Column::SpeedKmh => {
+                    v = if c == Column::SpeedKmh {
+                        value / 3.6
+                    } else {
+                        value
+                    };
+                    speed_cell = (header, cell.to_string());
+                }
                 Column::Grade => g = value,
             }
         }
@@ -140,7 +147,8 @@ pub fn parse_csv<R: Read>(reader: R, file: &str) -> Result<DriveCycle, CycleErro
             return Err(CycleError::NegativeSpeed {
                 file: file.to_string(),
                 line,
-                value: v,
+                column: speed_cell.0.to_string(),
+                value: speed_cell.1,
             });
         }
         if g.abs() > super::MAX_GRADE {
@@ -207,7 +215,7 @@ mod tests {
             ),
             (
                 "time_s,speed_mps\n0,0\n1,-2\n",
-                "test.csv:3: negative speed",
+                "test.csv:3: column `speed_mps`: negative speed -2",
             ),
             (
                 "time_s,speed_mps\n0,0\n1,2\n1,3\n",

@@ -98,7 +98,8 @@ impl DriveCycle {
                 return Err(CycleError::NegativeSpeed {
                     file: name,
                     line,
-                    value: speed_mps[k],
+                    column: "speed_mps".into(),
+                    value: format!("{} m/s", speed_mps[k]),
                 });
             }
             if grade[k].abs() > MAX_GRADE {
@@ -233,29 +234,70 @@ const JOIN_SPEED_TOL_MPS: f64 = 1e-9;
 /// composition such as `udds+hwfet` or `nedc*8` (parts joined with `+`, each
 /// optionally repeated with `*N`).
 pub fn resolve(spec: &str) -> Result<DriveCycle, CycleError> {
+    let c = resolve_unchecked(spec)?;
+    check_length(&c)?;
+    Ok(c)
+}
+
+/// Most steps a cycle may have: 10⁶, 11.6 days at 1 Hz. The candidate tables and
+/// trajectories take about 9 KB per step in the PMP shooting (measured: 880 MB peak
+/// for `nedc*85`, 100 300 steps), so this keeps them under 9 GB; a longer study is
+/// several cycles.
+pub const MAX_STEPS: usize = 1_000_000;
+
+fn check_length(c: &DriveCycle) -> Result<(), CycleError> {
+    if c.time_s.len() > MAX_STEPS + 1 {
+        return Err(CycleError::TooLong {
+            name: c.name.clone(),
+            steps: c.time_s.len() - 1,
+            max: MAX_STEPS,
+            days: MAX_STEPS as f64 / 86_400.0,
+        });
+    }
+    Ok(())
+}
+
+fn resolve_unchecked(spec: &str) -> Result<DriveCycle, CycleError> {
     let path = std::path::Path::new(spec);
     if path.is_file() {
         return load_csv(path);
+    }
+    if path.is_dir() {
+        return Err(CycleError::NotAFile {
+            path: spec.to_string(),
+        });
     }
     if let Some(c) = builtin(spec) {
         return Ok(c);
     }
     if spec.contains('+') || spec.contains('*') {
         let mut parts = Vec::new();
+        let mut steps = 0usize;
         for part in spec.split('+') {
             let (base, times) = match part.split_once('*') {
                 Some((b, n)) => {
-                    let n: usize = n
-                        .trim()
-                        .parse()
-                        .ok()
-                        .filter(|&n| n >= 1)
-                        .ok_or_else(|| unknown(spec))?;
+                    let n: usize = n.trim().parse().ok().filter(|&n| n >= 1).ok_or_else(|| {
+                        CycleError::BadRepeat {
+                            spec: spec.to_string(),
+                            part: part.trim().to_string(),
+                            count: n.trim().to_string(),
+                        }
+                    })?;
                     (b.trim(), n)
                 }
                 None => (part.trim(), 1),
             };
             let c = resolve(base)?;
+            // Counted before the repeat allocates anything.
+            steps = steps.saturating_add(c.steps().saturating_mul(times));
+            if steps > MAX_STEPS {
+                return Err(CycleError::TooLong {
+                    name: spec.to_string(),
+                    steps,
+                    max: MAX_STEPS,
+                    days: MAX_STEPS as f64 / 86_400.0,
+                });
+            }
             parts.push(if times > 1 { c.repeat(times) } else { c });
         }
         let refs: Vec<&DriveCycle> = parts.iter().collect();
@@ -316,7 +358,10 @@ mod tests {
         let c = resolve("nedc*2+udds").unwrap();
         let d = 2.0 * nedc().distance_m() + builtin("udds").unwrap().distance_m();
         assert!((c.distance_m() - d).abs() < 1e-6);
-        assert!(matches!(resolve("nedc*0"), Err(CycleError::Unknown { .. })));
+        assert!(matches!(
+            resolve("nedc*0"),
+            Err(CycleError::BadRepeat { .. })
+        ));
         assert!(matches!(
             resolve("no-such-cycle"),
             Err(CycleError::Unknown { .. })

@@ -75,6 +75,39 @@ pub struct DpSettings {
     pub prune: bool,
     /// Use the AVX-512 build of the inner loop where the CPU has it (same bits).
     pub simd: bool,
+    /// Largest allocation the solve may make [bytes]; a larger one is refused
+    /// before it is made ([`memory_estimate`]).
+    pub max_memory_bytes: u64,
+}
+
+/// Why a solve did not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DpError {
+    /// The SoC step is out of range.
+    #[error(transparent)]
+    Grid(#[from] crate::limits::RangeError),
+    /// The cost-to-go history would not fit.
+    #[error(transparent)]
+    Memory(#[from] crate::limits::MemoryError),
+}
+
+/// Bytes of the cost-to-go history (f32 per stage, state and grid point) and the
+/// solver's working arrays for `p` at `settings`: the allocation a solve makes.
+pub fn memory_estimate(p: &Problem, settings: &DpSettings) -> u64 {
+    memory_estimate_for(p.steps.len(), p.soc.max - p.soc.min, settings)
+}
+
+/// [`memory_estimate`] from the figures alone: `steps` stages over a SoC window
+/// of `span`.
+pub fn memory_estimate_for(steps: usize, span: f64, settings: &DpSettings) -> u64 {
+    let m = ((span / settings.soc_step).max(0.0) * (1.0 + 1e-12)).floor() + 1.0;
+    let states = if settings.engine_state { 2.0 } else { 1.0 };
+    let n = steps as f64;
+    // History (4 bytes), two f64 cost arrays and the grid's four f64 tables, the
+    // boundary line per stage and the forward pass's per-step records.
+    let bytes = (n + 1.0) * states * m * 4.0 + m * (2.0 * states + 4.0) * 8.0 + (n + 1.0) * 64.0;
+    bytes.min(u64::MAX as f64) as u64
 }
 
 impl Default for DpSettings {
@@ -84,6 +117,7 @@ impl Default for DpSettings {
             engine_state: true,
             prune: true,
             simd: true,
+            max_memory_bytes: crate::limits::DEFAULT_MAX_MEMORY_BYTES,
         }
     }
 }
@@ -125,6 +159,8 @@ pub struct DpSolution {
     pub state_bytes: usize,
     /// Stages where the pruning rule held and was used.
     pub pruned_stages: usize,
+    /// Whether the AVX-512 kernel ran (else the portable loop; the same bits).
+    pub simd: bool,
     /// Cost-to-go at the initial state [g] (grid estimate; the forward fuel is the
     /// reported one).
     pub cost_to_go_g: f64,
@@ -821,12 +857,37 @@ fn simd_available() -> bool {
 }
 
 /// Solves the problem. `progress(done)` is called after each backward stage.
-pub fn solve(p: &Problem, settings: &DpSettings, progress: &(dyn Fn(usize) + Sync)) -> DpSolution {
+/// The SoC step is checked and the memory estimated first: a step out of range
+/// or an allocation above `settings.max_memory_bytes` is an error, never an abort.
+pub fn solve(
+    p: &Problem,
+    settings: &DpSettings,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DpSolution, DpError> {
+    check(p, settings)?;
     // On a worker thread of the pool: each stage's parallel loop then forks and
     // joins among the workers. Called from outside the pool (the command line's
     // main thread), every stage would otherwise hand its work to the pool and
     // block until woken, two thread wake-ups per stage.
-    rayon::scope(|_| solve_in_pool(p, settings, progress))
+    Ok(rayon::scope(|_| solve_in_pool(p, settings, progress)))
+}
+
+/// The checks [`solve`] makes before it allocates: the SoC step's range and the
+/// memory estimate against `settings.max_memory_bytes`.
+pub fn check(p: &Problem, settings: &DpSettings) -> Result<(), DpError> {
+    crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
+    crate::limits::check_memory(
+        format!(
+            "the DP on `{}` ({} steps at SoC step {})",
+            p.cycle,
+            p.steps.len(),
+            settings.soc_step
+        ),
+        memory_estimate(p, settings),
+        settings.max_memory_bytes,
+        "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
+    )?;
+    Ok(())
 }
 
 fn solve_in_pool(
@@ -964,6 +1025,7 @@ fn solve_in_pool(
         forward_s: 0.0,
         state_bytes: std::mem::size_of::<f32>(),
         pruned_stages,
+        simd,
         cost_to_go_g,
         path: Vec::with_capacity(n),
         soc: vec![p.soc.init],
@@ -1089,19 +1151,16 @@ pub struct PathMetrics {
 }
 
 impl DpSolution {
-    /// Replays the path on the problem and sums the metrics.
-    pub fn metrics(&self, p: &Problem) -> PathMetrics {
+    /// Replays the path on the problem and sums the metrics; `None` when the path
+    /// is not one of this problem's (a step's candidate is not in its table).
+    pub fn metrics(&self, p: &Problem) -> Option<PathMetrics> {
         let (mut fuel, mut loss, mut ah, mut dist, mut ev) = (0.0, 0.0, 0.0, 0.0, 0.0);
         let mut starts = 0;
         let mut on_prev = false;
         for (k, &c) in self.path.iter().enumerate() {
-            let st = &p.steps[k];
+            let st = p.steps.get(k)?;
             // Path entries are original candidate indices; find the solver position.
-            let pos = st
-                .index
-                .iter()
-                .position(|&i| usize::from(i) == c)
-                .unwrap_or(0);
+            let pos = st.index.iter().position(|&i| usize::from(i) == c)?;
             let on = st.engine_on(pos);
             if let Ok(b) = p.battery.step(self.soc[k], st.power_w[pos], st.dt_s) {
                 loss += b.loss_w * st.dt_s;
@@ -1116,7 +1175,7 @@ impl DpSolution {
             }
             on_prev = on;
         }
-        PathMetrics {
+        Some(PathMetrics {
             distance_km: dist / 1e3,
             fuel_g: fuel,
             soc_final: self.soc.last().copied().unwrap_or(p.soc.init),
@@ -1124,6 +1183,6 @@ impl DpSolution {
             ah_throughput: ah,
             engine_starts: starts,
             ev_share: if dist > 0.0 { ev / dist } else { 0.0 },
-        }
+        })
     }
 }

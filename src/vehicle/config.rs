@@ -11,6 +11,16 @@ use crate::error::VehicleError;
 /// The built-in vehicle file, with its comments.
 pub const DEFAULT_VEHICLE_TOML: &str = include_str!("default.toml");
 
+/// Largest torque of any machine [N·m]: far above any road vehicle's, so only a
+/// typo (or a unit slip) reaches it.
+pub const MAX_TORQUE_NM: f64 = 1e5;
+/// Largest power of an electric machine [kW].
+pub const MAX_POWER_KW: f64 = 1e4;
+/// Largest machine speed [rpm].
+pub const MAX_SPEED_RPM: f64 = 1e5;
+/// Largest generated map (grid points), about 64 MB of f64.
+pub const MAX_MAP_POINTS: f64 = 8e6;
+
 /// A whole vehicle file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -238,7 +248,9 @@ impl VehicleConfig {
         )?;
         for &t in &e.full_load_torque_nm {
             v.positive("engine.full_load_torque_nm", t)?;
+            v.range("engine.full_load_torque_nm", t, 0.0, MAX_TORQUE_NM)?;
         }
+        v.range("engine.max_speed_rpm", e.max_speed_rpm, 0.0, MAX_SPEED_RPM)?;
         let (first, last) = (
             e.full_load_speed_rpm[0],
             e.full_load_speed_rpm[e.full_load_speed_rpm.len() - 1],
@@ -269,6 +281,14 @@ impl VehicleConfig {
         v.non_negative("engine.start_fuel_g", e.start_fuel_g)?;
         v.positive("engine.map_speed_step_rpm", e.map_speed_step_rpm)?;
         v.positive("engine.map_torque_step_nm", e.map_torque_step_nm)?;
+        if e.fuel_map.is_none() {
+            let t_max = e.full_load_torque_nm.iter().copied().fold(0.0, f64::max);
+            v.map_size(
+                "engine",
+                e.max_speed_rpm / e.map_speed_step_rpm,
+                t_max / e.map_torque_step_nm,
+            )?;
+        }
         if let Some(m) = &e.fuel_map {
             v.map("engine.fuel_map", m)?;
             for (i, row) in m.values.iter().enumerate() {
@@ -324,12 +344,22 @@ impl VehicleConfig {
             v.positive(&f("max_torque_nm"), m.max_torque_nm)?;
             v.positive(&f("max_power_kw"), m.max_power_kw)?;
             v.positive(&f("max_speed_rpm"), m.max_speed_rpm)?;
+            v.range(&f("max_torque_nm"), m.max_torque_nm, 0.0, MAX_TORQUE_NM)?;
+            v.range(&f("max_power_kw"), m.max_power_kw, 0.0, MAX_POWER_KW)?;
+            v.range(&f("max_speed_rpm"), m.max_speed_rpm, 0.0, MAX_SPEED_RPM)?;
             v.non_negative(&f("loss_k0_w"), m.loss_k0_w)?;
             v.non_negative(&f("loss_kc_w_per_nm2"), m.loss_kc_w_per_nm2)?;
             v.non_negative(&f("loss_ki_w_s_per_rad"), m.loss_ki_w_s_per_rad)?;
             v.non_negative(&f("loss_kw_w_s3_per_rad3"), m.loss_kw_w_s3_per_rad3)?;
             v.positive(&f("map_speed_step_rpm"), m.map_speed_step_rpm)?;
             v.positive(&f("map_torque_step_nm"), m.map_torque_step_nm)?;
+            if m.loss_map.is_none() {
+                v.map_size(
+                    name,
+                    m.max_speed_rpm / m.map_speed_step_rpm,
+                    2.0 * m.max_torque_nm / m.map_torque_step_nm,
+                )?;
+            }
             if let Some(map) = &m.loss_map {
                 let field = f("loss_map");
                 v.map(&field, map)?;
@@ -433,13 +463,18 @@ impl VehicleConfig {
                 "needs at least 2 (full regeneration and friction only)".into(),
             ));
         }
-        let worst = (steps.round() as usize + 1) * k.isg_levels + 1;
-        if worst > usize::from(u16::MAX) {
+        // The rear axle's levels (traction: the u1 grid; braking: the regeneration
+        // levels) times the ISG's levels with the engine on, plus one per rear level
+        // with it off. Candidate indices are u16 with u16::MAX reserved.
+        let rear = (steps.round() as usize + 1).max(k.regen_levels);
+        let worst = rear.saturating_mul(k.isg_levels.saturating_add(1));
+        if worst >= usize::from(u16::MAX) {
             return Err(v.invalid(
                 "control.u1_step",
                 format!(
-                    "{worst} candidates per step exceed the limit of {}",
-                    u16::MAX
+                    "{rear} rear-axle levels × ({} ISG levels + 1) = {worst} candidates per step exceed the limit of {}; use a coarser u1_step or fewer isg_levels / regen_levels",
+                    k.isg_levels,
+                    u16::MAX - 1
                 ),
             ));
         }
@@ -493,6 +528,20 @@ impl Validator<'_> {
             Err(self.invalid(field, format!("{x} is not a finite number")))
         }
     }
+    /// A generated map of `speeds × torques` intervals stays within
+    /// [`MAX_MAP_POINTS`] grid points.
+    fn map_size(&self, name: &str, speeds: f64, torques: f64) -> Result<(), VehicleError> {
+        let points = (speeds.floor() + 2.0) * (torques.floor() + 2.0);
+        if points.is_finite() && points <= MAX_MAP_POINTS {
+            return Ok(());
+        }
+        Err(self.invalid(
+            &format!("{name}.map_speed_step_rpm"),
+            format!(
+                "the generated {name} map would have {points:.3e} grid points (limit {MAX_MAP_POINTS:.0e}); use larger map_speed_step_rpm / map_torque_step_nm"
+            ),
+        ))
+    }
     fn positive(&self, field: &str, x: f64) -> Result<(), VehicleError> {
         self.finite(field, x)?;
         if x > 0.0 {
@@ -514,7 +563,12 @@ impl Validator<'_> {
         if (lo..=hi).contains(&x) {
             Ok(())
         } else {
-            Err(self.invalid(field, format!("{x} must lie in [{lo}, {hi}]")))
+            let shown = if x.abs() >= 1e9 {
+                format!("{x:e}")
+            } else {
+                x.to_string()
+            };
+            Err(self.invalid(field, format!("{shown} must lie in [{lo}, {hi}]")))
         }
     }
     fn efficiency(&self, field: &str, x: f64) -> Result<(), VehicleError> {

@@ -178,15 +178,23 @@ impl Vehicle {
     /// The built-in V60-PHEV-like vehicle.
     pub fn builtin() -> Self {
         Self::from_config(VehicleConfig::builtin())
+            .expect("the built-in vehicle file is valid (tested)")
     }
 
     /// Loads and builds a vehicle file.
     pub fn load(path: &std::path::Path) -> Result<Self, VehicleError> {
-        Ok(Self::from_config(VehicleConfig::load(path)?))
+        Self::from_config(VehicleConfig::load(path)?)
     }
 
-    /// Builds the components from a validated configuration.
-    pub fn from_config(config: VehicleConfig) -> Self {
+    /// Builds the components from a configuration, validated first (every range,
+    /// map and candidate count, as for a file): a configuration edited in code
+    /// gets the same checks as one read from disk.
+    pub fn from_config(config: VehicleConfig) -> Result<Self, VehicleError> {
+        config.validate("vehicle configuration")?;
+        Ok(Self::build(config))
+    }
+
+    fn build(config: VehicleConfig) -> Self {
         let e = &config.engine;
         let idle_radps = e.idle_speed_rpm * RPM;
         let max_radps = e.max_speed_rpm * RPM;
@@ -301,7 +309,7 @@ mod tests {
     #[test]
     fn map_override_round_trips() {
         let v = Vehicle::builtin();
-        let again = Vehicle::from_config(v.config_with_maps());
+        let again = Vehicle::from_config(v.config_with_maps()).unwrap();
         // Axes pass through rpm and back, so compare values, not bits.
         for &(w, t) in &[(100.0, 50.0), (300.0, 420.0), (471.0, 0.0)] {
             let (a, b) = (
