@@ -2,32 +2,15 @@
 //! that ends in one clear message and a non-zero exit, never a panic.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn emsbench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_emsbench"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
+use common::{emsbench, fails_with};
+use std::process::Command;
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
-}
-
-/// Runs and expects failure with `expected` in the message.
-fn fails_with(args: &[&str], expected: &str) {
-    let out = emsbench(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{args:?} succeeded");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    assert!(
-        err.contains(expected),
-        "{args:?}: message {err:?} lacks {expected:?}"
-    );
-    assert_eq!(err.trim().lines().count(), 1, "one message, got {err:?}");
 }
 
 #[test]

@@ -2,7 +2,9 @@
 //! or one clear message and a non-zero exit, never a panic, an abort or a silent
 //! truncation.
 
-use std::process::{Command, Output};
+mod common;
+
+use common::{emsbench, fails_with};
 
 use emsbench::cycle::{self, DriveCycle};
 use emsbench::error::CycleError;
@@ -10,27 +12,6 @@ use emsbench::limits::RangeError;
 use emsbench::model::Model;
 use emsbench::solver::{solve_dp, DpError, DpSettings, Problem};
 use emsbench::vehicle::{Vehicle, VehicleConfig};
-
-fn emsbench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_emsbench"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
-
-/// Fails, without a panic, with one line of message that contains `expected`.
-fn fails_with(args: &[&str], expected: &str) -> String {
-    let out = emsbench(args);
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "{args:?} succeeded");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    assert!(
-        err.contains(expected),
-        "{args:?}: {err:?} lacks {expected:?}"
-    );
-    assert_eq!(err.trim().lines().count(), 1, "one message: {err:?}");
-    err
-}
 
 #[test]
 fn sweep_refuses_a_nan_start_and_a_step_of_a_billion_points() {
