@@ -90,6 +90,14 @@ pub enum CycleError {
         /// The count as written.
         count: String,
     },
+    /// An estimated trip distance that is not a distance.
+    #[error("`{name}`: the estimated trip distance {value} m must be a finite number ≥ 0")]
+    InvalidEstimate {
+        /// The cycle.
+        name: String,
+        /// The value given.
+        value: f64,
+    },
     /// A cycle longer than the library takes.
     #[error("`{name}` has {steps} steps, more than the {max} a cycle may have (about {days:.0} days at 1 Hz); use fewer repeats or a coarser time step")]
     TooLong {
@@ -229,4 +237,41 @@ pub enum SimError {
         /// Which limit binds.
         reason: String,
     },
+}
+
+/// A strategy's settings are out of range, a settings file is unreadable, or a
+/// strategy cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StrategyError {
+    /// A settings file is not valid TOML or has an unknown field.
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A setting is out of its range.
+    #[error("{file}invalid `{field}`: out of range (see `emsbench settings` for the defaults and their units)")]
+    Invalid {
+        /// The file and `": "`, or empty for settings made in code.
+        file: String,
+        /// The setting's dotted name (`ecms.s_max`).
+        field: String,
+    },
+    /// No strategy of that name.
+    #[error("unknown strategy `{name}`; available: {available}")]
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The names that exist.
+        available: String,
+    },
+    /// `ecms-const` needs its factor.
+    #[error("ecms-const needs its equivalence factor: add --s VALUE (for example the `s0` of `emsbench pmp`)")]
+    MissingFactor,
+    /// `ecms-const`'s factor is not a non-negative number.
+    #[error("ecms-const: --s must be a non-negative number, got {0}")]
+    BadFactor(f64),
 }

@@ -22,6 +22,7 @@
 //! - [`model`]: wheel demand, gear schedule, candidate tables;
 //! - [`sim`]: the [`sim::Strategy`] trait, the forward simulator, the metrics;
 //! - [`strategy`]: causal strategies (rule-based CDCS);
+//! - [`limits`]: the accepted ranges (SoC step, start SoC, s range) and the memory guard;
 //! - [`error`]: error types.
 //!
 //! ```

@@ -368,7 +368,7 @@ fn cycles(json: bool) -> Result<()> {
                 "name": n,
                 "duration_s": c.duration_s(),
                 "distance_km": c.distance_m() / 1e3,
-                "estimated_km": c.estimated_distance_m / 1e3,
+                "estimated_km": c.estimated_distance_m() / 1e3,
                 "max_speed_kmh": c.max_speed_mps() * 3.6,
                 "mean_speed_kmh": c.mean_speed_mps() * 3.6,
                 "steps": c.steps(),
@@ -468,7 +468,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     let run = if a.strategy == "pmp" {
         let tables = model.tables(&cycle)?;
         let sol = solver::shoot_pmp(&model, &cycle, &tables, &PmpSettings::default(), &opts)
-            .with_context(|| format!("PMP shooting on `{}`", cycle.name))?;
+            .with_context(|| format!("PMP shooting on `{}`", cycle.name()))?;
         println!(
             "pmp              s0 = {:.4}, status {}, {} iterations",
             sol.s0,
@@ -479,7 +479,7 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     } else {
         let mut strat = strategy::build(&a.strategy, &settings, a.s).map_err(anyhow::Error::msg)?;
         sim::simulate(&model, &cycle, strat.as_mut(), &opts)
-            .with_context(|| format!("simulating `{}` on `{}`", a.strategy, cycle.name))?
+            .with_context(|| format!("simulating `{}` on `{}`", a.strategy, cycle.name()))?
     };
     let m = &run.metrics;
     println!("cycle            {}", m.cycle);
@@ -601,7 +601,7 @@ fn dp(a: &DpArgs) -> Result<()> {
                 max_memory(a.max_memory)?,
                 "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
             )?;
-            let tables = model.tables(&cycle)?;
+            let tables = model.tables_within(&cycle, max_memory(a.max_memory)?)?;
             let p = Problem::from_tables(&model, &cycle, &tables, step);
             (p, Some((model, cycle, tables)))
         }
@@ -762,7 +762,7 @@ fn pmp(a: &PmpArgs) -> Result<()> {
         ..PmpSettings::default()
     };
     let sol = solver::shoot_pmp(&model, &cycle, &tables, &settings, &SimOptions::default())
-        .with_context(|| format!("PMP shooting on `{}`", cycle.name))?;
+        .with_context(|| format!("PMP shooting on `{}`", cycle.name()))?;
     let m = &sol.run.metrics;
     let mut out = serde_json::to_value(m)?;
     out["status"] = serde_json::json!(sol.status.as_str());
@@ -1200,7 +1200,7 @@ fn convex(a: &ConvexArgs) -> Result<()> {
     check_soc_step(&model, a.soc_step)?;
     let cycle = load_cycle(&a.cycle)?;
     let settings = load_settings(a.settings.as_deref())?;
-    let tables = model.tables(&cycle)?;
+    let tables = model.tables_within(&cycle, max_memory(a.max_memory)?)?;
     let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step);
     let dp_settings = DpSettings {
         soc_step: a.soc_step,
@@ -1226,7 +1226,7 @@ fn convex(a: &ConvexArgs) -> Result<()> {
             &SimOptions::default(),
             std::time::Instant::now(),
         )
-        .with_context(|| format!("simulating `{}` on `{}`", a.schedule, cycle.name))?;
+        .with_context(|| format!("simulating `{}` on `{}`", a.schedule, cycle.name()))?;
         Schedule::from_run(
             &a.schedule,
             &run.trajectory,
@@ -1236,10 +1236,10 @@ fn convex(a: &ConvexArgs) -> Result<()> {
         .map_err(anyhow::Error::msg)?
     };
     let (cc, _sol, run) = cross_check(&model, &cycle, &tables, &schedule, a.fuel_model)
-        .map_err(|e| anyhow::anyhow!("convex cross-check on `{}`: {e}", cycle.name))?;
+        .map_err(|e| anyhow::anyhow!("convex cross-check on `{}`: {e}", cycle.name()))?;
     // The gap where the DP burns fuel at all (else the DP's fuel is the figure).
     let gap = (dp.fuel_g > 0.0).then(|| 100.0 * (cc.fuel_corrected_g - dp.fuel_g) / dp.fuel_g);
-    println!("cycle            {}", cycle.name);
+    println!("cycle            {}", cycle.name());
     println!(
         "schedule         {} ({:.2} g), fuel model {}",
         cc.schedule,
@@ -1311,7 +1311,7 @@ fn convex(a: &ConvexArgs) -> Result<()> {
             check: &'a CrossCheck,
         }
         let out = Out {
-            cycle: &cycle.name,
+            cycle: cycle.name(),
             dp_fuel_g: dp.fuel_g,
             gap_pct: gap,
             check: &cc,

@@ -255,7 +255,7 @@ fn run_case(
 ) -> Case {
     let started = Instant::now();
     let opts = SimOptions::default();
-    let name = &cycle.name;
+    let name = &cycle.name();
     let elapsed = || started.elapsed().as_secs_f64();
     match strategy {
         "dp" => {
@@ -328,7 +328,7 @@ fn run_case(
                 },
                 Err(e) => failed(name, strategy, "error", e.to_string(), elapsed()),
             },
-            Err(e) => failed(name, strategy, "error", e, elapsed()),
+            Err(e) => failed(name, strategy, "error", e.to_string(), elapsed()),
         },
     }
 }
@@ -368,9 +368,12 @@ pub fn run(
             }
             let prepared = cycle::resolve(c)
                 .map_err(|e| ("error", e.to_string()))
-                .and_then(|cy| match model.tables(&cy) {
+                .and_then(|cy| match model.tables_within(&cy, spec.max_memory_bytes) {
                     Ok(t) => Ok((cy, t)),
-                    Err(e) => Err(("infeasible", e.to_string())),
+                    Err(e @ crate::model::TablesError::CannotFollow(_)) => {
+                        Err(("infeasible", e.to_string()))
+                    }
+                    Err(e) => Err(("error", e.to_string())),
                 });
             let (cycle, tables) = match prepared {
                 Ok(p) => p,

@@ -362,7 +362,7 @@ fn run(
     let trip = TripInfo {
         estimated_distance_m: opts
             .estimated_distance_m
-            .unwrap_or(cycle.estimated_distance_m),
+            .unwrap_or(cycle.estimated_distance_m()),
         soc_init: opts.soc_init.unwrap_or(v.config.battery.soc_init),
         soc_final: v.config.battery.soc_final,
     };
@@ -386,7 +386,7 @@ fn run(
         };
         let ctx = StepContext {
             k,
-            time_s: cycle.time_s[k],
+            time_s: cycle.time_s()[k],
             distance_m: distance,
             soc,
             engine_on,
@@ -399,7 +399,7 @@ fn run(
             .decide(&ctx)
             .ok_or_else(|| SimError::BatteryInfeasible {
                 step: k,
-                time_s: cycle.time_s[k],
+                time_s: cycle.time_s()[k],
                 soc,
                 reason: battery_reason(&ctx),
             })?;
@@ -407,7 +407,7 @@ fn run(
             .battery(i)
             .map_err(|limit| SimError::StrategyChoseInfeasible {
                 step: k,
-                time_s: cycle.time_s[k],
+                time_s: cycle.time_s()[k],
                 strategy: strategy.name().to_string(),
                 candidate: i,
                 soc,
@@ -421,9 +421,9 @@ fn run(
         }
         starts.push(op.engine_on && !engine_on);
         samples.push(Sample {
-            time_s: cycle.time_s[k],
+            time_s: cycle.time_s()[k],
             distance_m: distance,
-            speed_mps: cycle.speed_mps[k],
+            speed_mps: cycle.speed_mps()[k],
             soc,
             current_a: step.current_a,
             fuel_gps: op.fuel_gps,
@@ -447,9 +447,9 @@ fn run(
         battery.push(step);
     }
     samples.push(Sample {
-        time_s: cycle.time_s[n],
+        time_s: cycle.time_s()[n],
         distance_m: distance,
-        speed_mps: cycle.speed_mps[n],
+        speed_mps: cycle.speed_mps()[n],
         soc,
         current_a: 0.0,
         fuel_gps: 0.0,
@@ -510,12 +510,12 @@ pub fn metrics(
     let mut ah = 0.0;
     let mut ev_m = 0.0;
     for (k, (p, b)) in t.points.iter().zip(&t.battery).enumerate() {
-        let dt = cycle.time_s[k + 1] - cycle.time_s[k];
+        let dt = cycle.time_s()[k + 1] - cycle.time_s()[k];
         fuel_g += p.fuel_gps * dt + if t.starts[k] { e.start_fuel_g } else { 0.0 };
         loss_j += b.loss_w * dt;
         ah += b.current_a.abs() * dt / 3600.0;
         if !p.engine_on {
-            ev_m += 0.5 * (cycle.speed_mps[k] + cycle.speed_mps[k + 1]) * dt;
+            ev_m += 0.5 * (cycle.speed_mps()[k] + cycle.speed_mps()[k + 1]) * dt;
         }
     }
     let distance_m = t.samples.last().map_or(0.0, |s| s.distance_m);
@@ -523,7 +523,7 @@ pub fn metrics(
     let soc_target = v.config.battery.soc_final;
     let v_end = v.battery.voc.eval(soc_final);
     Metrics {
-        cycle: cycle.name.clone(),
+        cycle: cycle.name().to_string(),
         strategy: strategy.to_string(),
         distance_km: distance_m / 1e3,
         duration_s: cycle.duration_s(),

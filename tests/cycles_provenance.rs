@@ -27,7 +27,7 @@ const DISTANCE_TOL_KM: f64 = 0.0005;
 fn bundled_cycles_match_provenance() {
     for (name, samples, duration, km) in PROVENANCE {
         let c = cycle::builtin(name).unwrap();
-        assert_eq!(c.time_s.len(), samples, "{name}");
+        assert_eq!(c.time_s().len(), samples, "{name}");
         assert!(
             (c.duration_s() - duration).abs() < 1e-9,
             "{name}: {} s",
@@ -53,12 +53,12 @@ fn generated_nedc_matches_reference_copy() {
     }
     let reference = cycle::load_csv(&path).unwrap();
     let ours = cycle::nedc();
-    assert_eq!(reference.time_s, ours.time_s);
+    assert_eq!(reference.time_s(), ours.time_s());
     // The reference was stored through single precision: 4e-4 km/h at most.
     let worst = reference
-        .speed_mps
+        .speed_mps()
         .iter()
-        .zip(&ours.speed_mps)
+        .zip(ours.speed_mps())
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(
@@ -86,7 +86,7 @@ fn trips_have_their_thesis_lengths() {
         let km = c.distance_m() / 1e3;
         assert!((lo..hi).contains(&km), "{name}: {km} km");
         assert!(
-            c.estimated_distance_m / 1e3 <= km,
+            c.estimated_distance_m() / 1e3 <= km,
             "{name}: estimate above the true distance"
         );
     }

@@ -148,7 +148,7 @@ fn low_start() -> Model {
 #[test]
 fn grid_refinement_converges() {
     let model = low_start();
-    let c = cycle::builtin("nedc").unwrap().repeat(2);
+    let c = cycle::builtin("nedc").unwrap().repeat(2).unwrap();
     let fuel: Vec<f64> = [0.004, 0.002, 0.001, 0.0005]
         .iter()
         .map(|&step| {
@@ -231,5 +231,8 @@ fn infeasible_problems_are_reported() {
     let rocket =
         DriveCycle::new("rocket", vec![0.0, 1.0, 2.0], vec![0.0, 0.0, 40.0], None).unwrap();
     let err = Problem::build(&Model::new(Vehicle::builtin()), &rocket, 0.002).unwrap_err();
-    assert_eq!(err.step, 1);
+    assert!(
+        matches!(err, emsbench::model::TablesError::CannotFollow(ref e) if e.step == 1),
+        "{err}"
+    );
 }

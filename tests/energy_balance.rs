@@ -16,12 +16,12 @@ fn wheel_energy_j(v: &Vehicle, c: &DriveCycle) -> (f64, f64) {
     let ch = &v.chassis;
     let (mut pos, mut net) = (0.0, 0.0);
     for k in 0..c.steps() {
-        let dt = c.time_s[k + 1] - c.time_s[k];
-        let vm = 0.5 * (c.speed_mps[k] + c.speed_mps[k + 1]);
+        let dt = c.time_s()[k + 1] - c.time_s()[k];
+        let vm = 0.5 * (c.speed_mps()[k] + c.speed_mps()[k + 1]);
         if vm <= 0.0 {
             continue;
         }
-        let a = (c.speed_mps[k + 1] - c.speed_mps[k]) / dt;
+        let a = (c.speed_mps()[k + 1] - c.speed_mps()[k]) / dt;
         let f = ch.mass_kg * ch.rotating_mass_factor * a
             + 0.5 * ch.air_density_kgpm3 * ch.drag_coefficient * ch.frontal_area_m2 * vm * vm
             + ch.mass_kg * ch.gravity_mps2 * ch.rolling_resistance;
@@ -43,7 +43,7 @@ fn check(name: &str) {
     let (mut fuel, mut chem) = (0.0, 0.0);
     let mut losses = 0.0;
     for (k, (p, b)) in t.points.iter().zip(&t.battery).enumerate() {
-        let dt = c.time_s[k + 1] - c.time_s[k];
+        let dt = c.time_s()[k + 1] - c.time_s()[k];
         delivered += (p.front_wheel_w + p.rear_wheel_w - p.friction_brake_w) * dt;
         fuel += p.fuel_w * dt;
         chem += b.chemical_w * dt;

@@ -166,8 +166,8 @@ fn build_problem_json() -> String {
     let nedc = cycle::builtin("nedc").unwrap();
     let short = cycle::DriveCycle::new(
         "short",
-        nedc.time_s[20..31].to_vec(),
-        nedc.speed_mps[20..31].to_vec(),
+        nedc.time_s()[20..31].to_vec(),
+        nedc.speed_mps()[20..31].to_vec(),
         None,
     )
     .unwrap();
@@ -182,9 +182,9 @@ proptest! {
     fn cycle_csv_gives_a_cycle_or_an_error(ms in prop::collection::vec(mutation(), 1..6)) {
         let text = mutate(&cycle_csv(), &ms);
         if let Ok(c) = parse_csv(text.as_bytes(), "fuzz.csv") {
-            prop_assert!(c.time_s.len() >= 2);
-            prop_assert!(c.time_s.windows(2).all(|w| w[1] > w[0]));
-            prop_assert!(c.speed_mps.iter().all(|v| v.is_finite() && *v >= 0.0));
+            prop_assert!(c.time_s().len() >= 2);
+            prop_assert!(c.time_s().windows(2).all(|w| w[1] > w[0]));
+            prop_assert!(c.speed_mps().iter().all(|v| v.is_finite() && *v >= 0.0));
             prop_assert!(c.distance_m().is_finite());
             for k in 0..c.steps() {
                 let s = c.step(k);
@@ -242,7 +242,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1500, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 2500, failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn problem_json_gives_a_problem_or_an_error(ms in prop::collection::vec(mutation(), 1..4)) {

@@ -5,6 +5,7 @@
 mod common;
 
 use common::{emsbench, fails_with};
+use std::process::Command;
 
 use emsbench::cycle::{self, DriveCycle};
 use emsbench::error::CycleError;
@@ -171,4 +172,138 @@ fn candidate_counts_are_checked_exactly() {
     cfg.control.isg_levels = 65;
     cfg.control.u1_step = 0.001;
     assert!(Vehicle::from_config(cfg).is_err());
+}
+
+/// Whether a result file is whole: CSV rows all as wide as the header and a final
+/// newline, JSON that parses, PNG that ends in its IEND chunk, text that ends in
+/// a newline.
+fn complete(path: &std::path::Path) -> Result<(), String> {
+    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let name = path.display().to_string();
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("csv") => {
+            let mut r = csv::Reader::from_reader(bytes.as_slice());
+            let width = r.headers().map_err(|e| format!("{name}: {e}"))?.len();
+            for rec in r.records() {
+                let rec = rec.map_err(|e| format!("{name}: {e}"))?;
+                if rec.len() != width {
+                    return Err(format!(
+                        "{name}: a row of {} cells under {width} headers",
+                        rec.len()
+                    ));
+                }
+            }
+            if !bytes.ends_with(b"\n") {
+                return Err(format!("{name}: no final newline"));
+            }
+        }
+        Some("json") => {
+            serde_json::from_slice::<serde_json::Value>(&bytes)
+                .map_err(|e| format!("{name}: {e}"))?;
+        }
+        Some("png") => {
+            if !bytes.ends_with(&[0x49, 0x45, 0x4E, 0x44, 0xAE, 0x42, 0x60, 0x82]) {
+                return Err(format!("{name}: no IEND chunk"));
+            }
+        }
+        _ => {
+            if !bytes.is_empty() && !bytes.ends_with(b"\n") {
+                return Err(format!("{name}: no final newline"));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(unix)]
+#[test]
+fn a_run_killed_mid_way_leaves_only_complete_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut checked = 0;
+    for (i, delay_ms) in [400u64, 1200, 2500, 4000].into_iter().enumerate() {
+        let out = dir.path().join(format!("run{i}"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_emsbench"))
+            .args(["run", "--out", out.to_str().unwrap()])
+            .args(["--cycles", "trip7,udds,hwfet,us06,nedc*3,trip2,wltc3b"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        // SIGKILL: no handler runs, nothing is flushed or cleaned up.
+        let _ = child.kill();
+        child.wait().unwrap();
+        let mut stack = vec![out.clone()];
+        while let Some(d) = stack.pop() {
+            let Ok(entries) = std::fs::read_dir(&d) else {
+                continue;
+            };
+            for e in entries {
+                let p = e.unwrap().path();
+                let name = p.file_name().unwrap().to_string_lossy().to_string();
+                if p.is_dir() {
+                    stack.push(p);
+                } else if name.starts_with('.') && name.contains(".tmp") {
+                    // A temporary name: never a result, never read.
+                } else {
+                    complete(&p).unwrap();
+                    checked += 1;
+                }
+            }
+        }
+    }
+    eprintln!("{checked} files checked whole after four SIGKILLs");
+    assert!(
+        checked > 0,
+        "no run got as far as writing a file: kill later"
+    );
+}
+
+#[test]
+fn the_library_keeps_its_invariants() {
+    // A cycle of no parts is an error, not a cycle whose steps() underflows.
+    assert!(matches!(
+        DriveCycle::concat(&[], "none"),
+        Err(CycleError::Empty { .. })
+    ));
+    let nedc = cycle::builtin("nedc").unwrap();
+    assert!(matches!(
+        nedc.clone().with_estimate_m(f64::NAN),
+        Err(CycleError::InvalidEstimate { .. })
+    ));
+    assert!(nedc.clone().with_estimate_m(-1.0).is_err());
+    assert!(matches!(nedc.repeat(2000), Err(CycleError::TooLong { .. })));
+    // A DP path replayed on another problem is `None`, not candidate 0.
+    let model = Model::new(Vehicle::builtin());
+    let p = Problem::build(&model, &nedc, 0.01).unwrap();
+    let s = DpSettings {
+        soc_step: 0.01,
+        ..DpSettings::default()
+    };
+    let mut sol = solve_dp(&p, &s, &|_| {}).unwrap();
+    assert!(sol.metrics(&p).is_some());
+    sol.path[5] = usize::MAX;
+    assert!(sol.metrics(&p).is_none());
+    // Strategy settings made in code are checked like a file's, with typed errors.
+    let mut st = emsbench::strategy::StrategySettings::default();
+    st.ecms.s_max = f64::NAN;
+    let err = emsbench::strategy::build("ecms-blended", &st, None)
+        .err()
+        .unwrap();
+    assert!(
+        matches!(err, emsbench::error::StrategyError::Invalid { ref field, .. } if field == "ecms.s_max"),
+        "{err}"
+    );
+    assert!(matches!(
+        emsbench::strategy::build("nope", &Default::default(), None)
+            .err()
+            .unwrap(),
+        emsbench::error::StrategyError::Unknown { .. }
+    ));
+    let file = emsbench::strategy::StrategySettings::from_toml("[ecms]\ns_max = -1.0\n", "s.toml")
+        .unwrap_err();
+    assert!(
+        file.to_string().starts_with("s.toml: invalid `ecms.s_max`"),
+        "{file}"
+    );
 }

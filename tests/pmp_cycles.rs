@@ -143,7 +143,11 @@ fn pmp_meets_the_target_and_the_dp_on_cycles_unlike_the_trips() {
         cases.push((&builtin, composed(spec), spec.to_string()));
     }
     for n in [5, 8] {
-        cases.push((&builtin, hw.repeat(n), format!("highway600.csv*{n}")));
+        cases.push((
+            &builtin,
+            hw.repeat(n).unwrap(),
+            format!("highway600.csv*{n}"),
+        ));
     }
     cases.push((&builtin, cruise(), "cruise 100 km/h, 1 h".into()));
     cases.push((&builtin, hilly(), "hills ±4 %, 80 km/h".into()));
@@ -155,7 +159,7 @@ fn pmp_meets_the_target_and_the_dp_on_cycles_unlike_the_trips() {
     ));
     cases.push((
         &heavy,
-        hw.repeat(6),
+        hw.repeat(6).unwrap(),
         "highway600.csv*6, +300 kg, cd ×1.3".into(),
     ));
 

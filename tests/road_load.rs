@@ -63,8 +63,12 @@ fn the_first_impossible_step_is_reported_with_any_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let err = pool.install(|| model.tables(&c)).unwrap_err();
-        assert_eq!(err.step, 1, "{threads} threads");
+        match pool.install(|| model.tables(&c)) {
+            Err(emsbench::model::TablesError::CannotFollow(e)) => {
+                assert_eq!(e.step, 1, "{threads} threads")
+            }
+            other => panic!("expected CannotFollow, got {:?}", other.map(|t| t.len())),
+        }
     }
 }
 

@@ -54,7 +54,7 @@ fn trip1_electric_range_and_sustaining() {
     // The engine never runs for less than the minimum on-time (4 s).
     let mut run_len = 0.0;
     for (k, s) in run.trajectory.samples.iter().enumerate().take(c.steps()) {
-        let dt = c.time_s[k + 1] - c.time_s[k];
+        let dt = c.time_s()[k + 1] - c.time_s()[k];
         if s.engine_on {
             run_len += dt;
         } else {

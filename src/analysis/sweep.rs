@@ -186,7 +186,7 @@ pub fn sweep(
             .battery
             .iter()
             .enumerate()
-            .map(|(k, b)| b.chemical_w * (cycle.time_s[k + 1] - cycle.time_s[k]))
+            .map(|(k, b)| b.chemical_w * (cycle.time_s()[k + 1] - cycle.time_s()[k]))
             .sum();
         points.push(SweepPoint {
             s,
@@ -241,7 +241,7 @@ pub fn sweep(
             .then(|| a.s + (b.s - a.s) * a.battery_mj / (a.battery_mj - b.battery_mj))
     });
     Ok(SweepResult {
-        cycle: cycle.name.clone(),
+        cycle: cycle.name().to_string(),
         soc_start,
         s_dis,
         s_chg,

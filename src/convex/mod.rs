@@ -8,6 +8,8 @@
 pub mod fit;
 pub mod socp;
 
+pub use socp::ConvexError;
+
 use serde::Serialize;
 
 use crate::cycle::DriveCycle;
@@ -154,9 +156,13 @@ pub struct Schedule {
 
 impl Schedule {
     /// The schedule of a DP solution.
-    pub fn from_dp(dp: &DpSolution, tables: &[CandidateTable]) -> Result<Self, String> {
+    pub fn from_dp(dp: &DpSolution, tables: &[CandidateTable]) -> Result<Self, ConvexError> {
         if dp.path.len() != tables.len() || dp.soc.len() != tables.len() + 1 {
-            return Err("the DP solution does not cover the cycle (was it optimal?)".into());
+            return Err(ConvexError::Length {
+                what: "DP solution",
+                got: dp.path.len(),
+                expected: tables.len(),
+            });
         }
         Ok(Schedule {
             source: "dp".into(),
@@ -176,10 +182,14 @@ impl Schedule {
         t: &sim::Trajectory,
         fuel_g: f64,
         tables: &[CandidateTable],
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ConvexError> {
         let n = tables.len();
         if t.samples.len() != n + 1 {
-            return Err("the trajectory does not cover the cycle".into());
+            return Err(ConvexError::Length {
+                what: "trajectory",
+                got: t.samples.len().saturating_sub(1),
+                expected: n,
+            });
         }
         Ok(Schedule {
             source: source.into(),
@@ -200,11 +210,15 @@ pub fn cross_check(
     tables: &[CandidateTable],
     schedule: &Schedule,
     fuel_model: FuelModel,
-) -> Result<(CrossCheck, ConvexSolution, SimResult), String> {
+) -> Result<(CrossCheck, ConvexSolution, SimResult), ConvexError> {
     let n = tables.len();
     let sch = schedule;
     if sch.engine_on.len() != n || sch.soc.len() != n + 1 || sch.power_w.len() != n {
-        return Err("the schedule does not cover the cycle".into());
+        return Err(ConvexError::Length {
+            what: "schedule",
+            got: sch.engine_on.len(),
+            expected: n,
+        });
     }
     let cfg = &model.vehicle.config.battery;
     let input = ConvexInput {
@@ -217,7 +231,7 @@ pub fn cross_check(
         soc_final: cfg.soc_final,
         fuel_model,
     };
-    let (sol, models) = socp::solve(&input).map_err(|e| e.to_string())?;
+    let (sol, models) = socp::solve(&input)?;
     let starts = sch
         .engine_on
         .iter()
@@ -243,8 +257,7 @@ pub fn cross_check(
         &mut follower,
         &SimOptions::default(),
         std::time::Instant::now(),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     let errs = FitErrors::of(models.iter().map(|m| &m.fuel));
     let soc_tracking_max = run
         .trajectory

@@ -253,6 +253,19 @@ pub enum ConvexError {
     /// clarabel refused the data.
     #[error("clarabel: {0}")]
     Solver(String),
+    /// A schedule (or its source) does not cover the cycle step for step.
+    #[error("the {what} has {got} steps but the cycle has {expected} (was the DP optimal, and on this cycle?)")]
+    Length {
+        /// What does not fit.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The cycle's steps.
+        expected: usize,
+    },
+    /// The run that follows the convex solution on the true model failed.
+    #[error(transparent)]
+    Sim(#[from] crate::error::SimError),
 }
 
 /// The piecewise-linear hull's value at `x` (the largest of its segments'

@@ -291,7 +291,9 @@ pub fn builtin(name: &str) -> Option<DriveCycle> {
         .map(|p| standard(p).expect("trip parts are standard cycles"))
         .collect();
     let refs: Vec<&DriveCycle> = parts.iter().collect();
-    Some(DriveCycle::concat(&refs, trip.name).with_estimate_m(trip.estimate_km * 1000.0))
+    DriveCycle::concat(&refs, trip.name)
+        .and_then(|c| c.with_estimate_m(trip.estimate_km * 1000.0))
+        .ok()
 }
 
 #[cfg(test)]

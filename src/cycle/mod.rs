@@ -18,20 +18,18 @@ use crate::error::CycleError;
 pub const MAX_GRADE: f64 = 0.5;
 
 /// A drive cycle with the distance a causal strategy is told to expect.
+///
+/// The fields are private so that every cycle satisfies the invariants that
+/// [`DriveCycle::new`] checks (at least two samples, time strictly increasing,
+/// finite speeds ≥ 0, |grade| ≤ [`MAX_GRADE`], at most [`MAX_STEPS`] steps); read
+/// them through the accessors.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriveCycle {
-    /// Name used in reports (built-in name or file stem).
-    pub name: String,
-    /// Sample times, strictly increasing [s].
-    pub time_s: Vec<f64>,
-    /// Sample speeds, ≥ 0 [m/s].
-    pub speed_mps: Vec<f64>,
-    /// Road grade per sample as rise over run [-].
-    pub grade: Vec<f64>,
-    /// The trip's estimated distance given to causal strategies [m]. For a single
-    /// cycle it is the true distance; the thesis-like trips carry the thesis's
-    /// (under)estimate.
-    pub estimated_distance_m: f64,
+    name: String,
+    time_s: Vec<f64>,
+    speed_mps: Vec<f64>,
+    grade: Vec<f64>,
+    estimated_distance_m: f64,
 }
 
 /// Kinematics of one step `[t_k, t_{k+1}]`.
@@ -129,6 +127,33 @@ impl DriveCycle {
         Ok(cycle)
     }
 
+    /// Name used in reports (built-in name or file stem).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Sample times, strictly increasing [s].
+    pub fn time_s(&self) -> &[f64] {
+        &self.time_s
+    }
+
+    /// Sample speeds, ≥ 0 [m/s].
+    pub fn speed_mps(&self) -> &[f64] {
+        &self.speed_mps
+    }
+
+    /// Road grade per sample as rise over run [-].
+    pub fn grade(&self) -> &[f64] {
+        &self.grade
+    }
+
+    /// The trip's estimated distance given to causal strategies [m]. For a single
+    /// cycle it is the true distance; the thesis-like trips carry the thesis's
+    /// (under)estimate.
+    pub fn estimated_distance_m(&self) -> f64 {
+        self.estimated_distance_m
+    }
+
     /// Number of steps N (one less than the number of samples).
     pub fn steps(&self) -> usize {
         self.time_s.len() - 1
@@ -169,10 +194,16 @@ impl DriveCycle {
         self.distance_m() / self.duration_s()
     }
 
-    /// Sets the distance a causal strategy is told to expect.
-    pub fn with_estimate_m(mut self, estimated_distance_m: f64) -> Self {
+    /// Sets the distance a causal strategy is told to expect: finite and ≥ 0.
+    pub fn with_estimate_m(mut self, estimated_distance_m: f64) -> Result<Self, CycleError> {
+        if !(estimated_distance_m.is_finite() && estimated_distance_m >= 0.0) {
+            return Err(CycleError::InvalidEstimate {
+                name: self.name,
+                value: estimated_distance_m,
+            });
+        }
         self.estimated_distance_m = estimated_distance_m;
-        self
+        Ok(self)
     }
 
     /// Sets the name.
@@ -181,8 +212,9 @@ impl DriveCycle {
         self
     }
 
-    /// The cycle driven `n` times in a row (n ≥ 1), named `name*n`.
-    pub fn repeat(&self, n: usize) -> Self {
+    /// The cycle driven `n` times in a row (n ≥ 1), named `name*n`; refused when
+    /// the result would exceed [`MAX_STEPS`] (before anything is allocated).
+    pub fn repeat(&self, n: usize) -> Result<Self, CycleError> {
         let parts = vec![self; n.max(1)];
         let name = format!("{}*{}", self.name, n.max(1));
         Self::concat(&parts, name)
@@ -192,7 +224,18 @@ impl DriveCycle {
     /// previous one ended (all standard cycles start and end at rest), its first
     /// sample merges with the previous last one; otherwise it follows after its own
     /// first time step. The estimate is the sum of the parts' estimates.
-    pub fn concat(parts: &[&DriveCycle], name: impl Into<String>) -> Self {
+    /// No parts, or more than [`MAX_STEPS`] steps in all, is an error.
+    pub fn concat(parts: &[&DriveCycle], name: impl Into<String>) -> Result<Self, CycleError> {
+        let name = name.into();
+        if parts.is_empty() {
+            return Err(CycleError::Empty { file: name });
+        }
+        let steps = parts
+            .iter()
+            .fold(0usize, |n, p| n.saturating_add(p.steps()));
+        if steps > MAX_STEPS {
+            return Err(too_long(name, steps));
+        }
         let mut time_s: Vec<f64> = Vec::new();
         let mut speed_mps: Vec<f64> = Vec::new();
         let mut grade: Vec<f64> = Vec::new();
@@ -217,13 +260,13 @@ impl DriveCycle {
                 grade.push(part.grade[k]);
             }
         }
-        DriveCycle {
-            name: name.into(),
+        Ok(DriveCycle {
+            name,
             time_s,
             speed_mps,
             grade,
             estimated_distance_m: estimate,
-        }
+        })
     }
 }
 
@@ -246,15 +289,19 @@ pub fn resolve(spec: &str) -> Result<DriveCycle, CycleError> {
 pub const MAX_STEPS: usize = 1_000_000;
 
 fn check_length(c: &DriveCycle) -> Result<(), CycleError> {
-    if c.time_s.len() > MAX_STEPS + 1 {
-        return Err(CycleError::TooLong {
-            name: c.name.clone(),
-            steps: c.time_s.len() - 1,
-            max: MAX_STEPS,
-            days: MAX_STEPS as f64 / 86_400.0,
-        });
+    if c.steps() > MAX_STEPS {
+        return Err(too_long(c.name.clone(), c.steps()));
     }
     Ok(())
+}
+
+fn too_long(name: String, steps: usize) -> CycleError {
+    CycleError::TooLong {
+        name,
+        steps,
+        max: MAX_STEPS,
+        days: MAX_STEPS as f64 / 86_400.0,
+    }
 }
 
 fn resolve_unchecked(spec: &str) -> Result<DriveCycle, CycleError> {
@@ -291,17 +338,12 @@ fn resolve_unchecked(spec: &str) -> Result<DriveCycle, CycleError> {
             // Counted before the repeat allocates anything.
             steps = steps.saturating_add(c.steps().saturating_mul(times));
             if steps > MAX_STEPS {
-                return Err(CycleError::TooLong {
-                    name: spec.to_string(),
-                    steps,
-                    max: MAX_STEPS,
-                    days: MAX_STEPS as f64 / 86_400.0,
-                });
+                return Err(too_long(spec.to_string(), steps));
             }
-            parts.push(if times > 1 { c.repeat(times) } else { c });
+            parts.push(if times > 1 { c.repeat(times)? } else { c });
         }
         let refs: Vec<&DriveCycle> = parts.iter().collect();
-        return Ok(DriveCycle::concat(&refs, spec));
+        return DriveCycle::concat(&refs, spec);
     }
     Err(unknown(spec))
 }
@@ -337,7 +379,7 @@ mod tests {
     #[test]
     fn concat_merges_rest_and_repeat_scales() {
         let c = tri();
-        let r = c.repeat(3);
+        let r = c.repeat(3).unwrap();
         assert_eq!(r.time_s.len(), 3 * 3 - 2);
         assert!((r.duration_s() - 9.0).abs() < 1e-12);
         assert!((r.distance_m() - 9.0).abs() < 1e-12);
@@ -348,7 +390,7 @@ mod tests {
     fn concat_keeps_a_step_between_different_speeds() {
         let a = DriveCycle::new("a", vec![0.0, 1.0], vec![0.0, 5.0], None).unwrap();
         let b = DriveCycle::new("b", vec![0.0, 1.0], vec![3.0, 0.0], None).unwrap();
-        let c = DriveCycle::concat(&[&a, &b], "ab");
+        let c = DriveCycle::concat(&[&a, &b], "ab").unwrap();
         assert_eq!(c.time_s, vec![0.0, 1.0, 2.0, 3.0]);
         assert_eq!(c.speed_mps, vec![0.0, 5.0, 3.0, 0.0]);
     }

@@ -176,6 +176,18 @@ pub struct CandidateTable {
 }
 
 impl CandidateTable {
+    /// Bytes the table holds, its own and on the heap (capacities, not lengths).
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.fuel_g.capacity() * 8
+            + self.power_w.capacity() * 8
+            + self.engine_on.capacity()
+            + self.controls.capacity() * std::mem::size_of::<Control>()
+            + self.index.capacity() * 2
+            + self.step.rear.capacity() * std::mem::size_of::<Option<RearLevel>>()
+            + self.step.isg.capacity() * std::mem::size_of::<Option<IsgLevel>>()
+    }
+
     /// Number of candidates.
     pub fn len(&self) -> usize {
         self.controls.len()
@@ -613,7 +625,7 @@ impl Model {
             Demand::new(&self.vehicle.chassis, &cycle.step(k)),
             &mut table.step,
         );
-        self.fill_candidates(table, k, cycle.time_s[k])
+        self.fill_candidates(table, k, cycle.time_s()[k])
     }
 
     /// Largest wheel power the powertrain can give in a step [W]: engine at full
@@ -642,18 +654,63 @@ impl Model {
 
     /// Candidate table of step `k` of a cycle.
     pub fn step_table(&self, cycle: &DriveCycle, k: usize) -> Result<CandidateTable, CannotFollow> {
-        self.candidates(self.prepare(cycle, k), k, cycle.time_s[k])
+        self.candidates(self.prepare(cycle, k), k, cycle.time_s()[k])
     }
 
     /// Candidate tables of every step, built in parallel; the first step that
-    /// cannot be followed is reported.
-    pub fn tables(&self, cycle: &DriveCycle) -> Result<Vec<CandidateTable>, CannotFollow> {
-        let tables: Vec<Result<CandidateTable, CannotFollow>> = (0..cycle.steps())
-            .into_par_iter()
-            .map(|k| self.step_table(cycle, k))
-            .collect();
-        // Sequentially, so that the reported step is the first one, whatever the
-        // thread count (a parallel collect into `Result` returns any error).
-        tables.into_iter().collect()
+    /// cannot be followed is reported. Their memory is estimated first and held
+    /// to [`crate::limits::DEFAULT_MAX_MEMORY_BYTES`] ([`Model::tables_within`]).
+    pub fn tables(&self, cycle: &DriveCycle) -> Result<Vec<CandidateTable>, TablesError> {
+        self.tables_within(cycle, crate::limits::DEFAULT_MAX_MEMORY_BYTES)
     }
+
+    /// [`Model::tables`] with a memory limit [bytes]. The first
+    /// [`TABLE_PROBE_STEPS`] steps are built and measured; the largest of them,
+    /// times the cycle's steps, is the estimate, refused above the limit before
+    /// the rest is built.
+    pub fn tables_within(
+        &self,
+        cycle: &DriveCycle,
+        limit_bytes: u64,
+    ) -> Result<Vec<CandidateTable>, TablesError> {
+        let n = cycle.steps();
+        let build = |range: std::ops::Range<usize>| -> Result<Vec<CandidateTable>, CannotFollow> {
+            let tables: Vec<Result<CandidateTable, CannotFollow>> = range
+                .into_par_iter()
+                .map(|k| self.step_table(cycle, k))
+                .collect();
+            // Sequentially, so that the reported step is the first one, whatever
+            // the thread count (a parallel collect into `Result` returns any error).
+            tables.into_iter().collect()
+        };
+        let probe = n.min(TABLE_PROBE_STEPS);
+        let mut tables = build(0..probe)?;
+        if probe < n {
+            let largest = tables.iter().map(CandidateTable::bytes).max().unwrap_or(0);
+            crate::limits::check_memory(
+                format!("the candidate tables of `{}` ({n} steps)", cycle.name()),
+                (largest as u64).saturating_mul(n as u64),
+                limit_bytes,
+                "use a shorter cycle, or a coarser control grid (control.u1_step, isg_levels)",
+            )?;
+            tables.extend(build(probe..n)?);
+        }
+        Ok(tables)
+    }
+}
+
+/// Steps built and measured before the memory of a cycle's candidate tables is
+/// estimated.
+pub const TABLE_PROBE_STEPS: usize = 4096;
+
+/// The candidate tables of a cycle could not be built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TablesError {
+    /// A step the vehicle cannot follow.
+    #[error(transparent)]
+    CannotFollow(#[from] CannotFollow),
+    /// The tables would not fit.
+    #[error(transparent)]
+    Memory(#[from] crate::limits::MemoryError),
 }

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{category_label, render, PlotError, FAMILY};
+use super::{category_label, render, DrawError, PlotError, FAMILY};
 
 /// Bars grouped by category: one group per `groups` entry, one bar per series.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,7 +28,7 @@ const GROUP_FILL: f64 = 0.8;
 pub fn bar_chart(b: &Bars, path: &Path) -> Result<(), PlotError> {
     let width = (165 * b.groups.len() as u32).clamp(1000, 2400);
     render(path, (width, 650), |root| {
-        let e = |x: &dyn std::fmt::Display| x.to_string();
+        let e = |x: &dyn std::fmt::Display| DrawError(x.to_string());
         let values = b
             .series
             .iter()

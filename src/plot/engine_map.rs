@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{render, PlotError, FAMILY};
+use super::{render, DrawError, PlotError, FAMILY};
 use crate::vehicle::{Engine, RPM};
 
 /// Brake efficiency `T·ω / (ṁ·Q_lhv)` of the engine on a regular grid.
@@ -149,7 +149,7 @@ pub fn engine_map_panels(
     let levels = grid.levels();
     let contours: Vec<(f64, Segments)> = levels.iter().map(|&l| (l, grid.contour(l))).collect();
     render(path, size, |root| {
-        let e = |x: &dyn std::fmt::Display| x.to_string();
+        let e = |x: &dyn std::fmt::Display| DrawError(x.to_string());
         let (x0, x1) = (grid.speed_rpm[0], grid.speed_rpm[grid.speed_rpm.len() - 1]);
         let y1 = grid.torque_nm[grid.torque_nm.len() - 1] * 1.05;
         let (di, dj) = (

@@ -35,6 +35,11 @@ pub struct PlotError {
     pub message: String,
 }
 
+/// Drawing on a chart's area failed (plotters' message).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct DrawError(pub String);
+
 /// Colours of series 0, 1, … (Tableau 10, distinguishable in print and by most
 /// colour-blind readers).
 pub const PALETTE: [RGBColor; 10] = [
@@ -172,7 +177,7 @@ fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
 pub fn render(
     path: &Path,
     size: (u32, u32),
-    draw: impl FnOnce(&Area) -> Result<(), String>,
+    draw: impl FnOnce(&Area) -> Result<(), DrawError>,
 ) -> Result<(), PlotError> {
     register();
     let err = |message: String| PlotError {
@@ -182,15 +187,15 @@ pub fn render(
     let tmp = crate::io::temp_sibling(path, ".png").map_err(|e| err(e.to_string()))?;
     let result = (|| {
         let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(|e| DrawError(e.to_string()))?;
         draw(&root)?;
-        root.present().map_err(|e| e.to_string())
+        root.present().map_err(|e| DrawError(e.to_string()))
     })();
     match result {
         Ok(()) => crate::io::commit_temp(&tmp, path).map_err(|e| err(e.to_string())),
         Err(m) => {
             let _ = std::fs::remove_file(&tmp);
-            Err(err(m))
+            Err(err(m.0))
         }
     }
 }
@@ -209,8 +214,8 @@ fn category_label(names: &[String], x: f64) -> String {
 }
 
 /// Draws an x–y chart on an area.
-pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), String> {
-    let e = |x: &dyn std::fmt::Display| x.to_string();
+pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), DrawError> {
+    let e = |x: &dyn std::fmt::Display| DrawError(x.to_string());
     let xs = chart
         .series
         .iter()

@@ -8,8 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::cycle::DriveCycle;
-use crate::error::CannotFollow;
-use crate::model::{CandidateTable, Model};
+use crate::model::{CandidateTable, Model, TablesError};
 use crate::vehicle::table::Table1;
 use crate::vehicle::Battery;
 
@@ -254,7 +253,7 @@ pub enum ProblemError {
 impl Problem {
     /// The problem of a cycle on a model with grid spacing `soc_step`. Fails where
     /// the vehicle cannot follow the cycle.
-    pub fn build(model: &Model, cycle: &DriveCycle, soc_step: f64) -> Result<Self, CannotFollow> {
+    pub fn build(model: &Model, cycle: &DriveCycle, soc_step: f64) -> Result<Self, TablesError> {
         let tables = model.tables(cycle)?;
         Ok(Self::from_tables(model, cycle, &tables, soc_step))
     }
@@ -274,7 +273,7 @@ impl Problem {
             .map(|(k, t)| {
                 let d = t.step.demand.speed_mps * t.dt_s();
                 SolverStep::new(
-                    cycle.time_s[k],
+                    cycle.time_s()[k],
                     t.dt_s(),
                     d,
                     &t.fuel_g,
@@ -284,7 +283,7 @@ impl Problem {
             })
             .collect();
         Problem {
-            cycle: cycle.name.clone(),
+            cycle: cycle.name().to_string(),
             soc: SocSpec {
                 init: b.soc_init,
                 final_min: b.soc_final,

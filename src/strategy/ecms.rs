@@ -114,7 +114,7 @@ impl Default for EcmsSettings {
 
 impl EcmsSettings {
     /// Checks the ranges; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::error::StrategyError> {
         let pos = |x: f64| x.is_finite() && x > 0.0;
         let nonneg = |x: f64| x.is_finite() && x >= 0.0;
         let checks = [
@@ -144,9 +144,10 @@ impl EcmsSettings {
             ("ecms.aecms_ki", nonneg(self.aecms_ki)),
         ];
         match checks.iter().find(|(_, ok)| !ok) {
-            Some((field, _)) => Err(format!(
-                "invalid `{field}`: out of range (see `emsbench settings` for the defaults)"
-            )),
+            Some((field, _)) => Err(crate::error::StrategyError::Invalid {
+                file: String::new(),
+                field: field.to_string(),
+            }),
             None => Ok(()),
         }
     }
@@ -405,6 +406,10 @@ mod tests {
             s_max: -1.0,
             ..EcmsSettings::default()
         };
-        assert!(st.validate().unwrap_err().contains("ecms.s_max"));
+        assert!(st
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("ecms.s_max"));
     }
 }

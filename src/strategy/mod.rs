@@ -12,6 +12,7 @@ pub use rule_cdcs::{RuleCdcs, RuleCdcsSettings};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::StrategyError;
 use crate::sim::Strategy;
 
 /// Settings of every strategy, as read from a `--settings` TOML file (each section
@@ -27,11 +28,25 @@ pub struct StrategySettings {
 
 impl StrategySettings {
     /// Parses a settings file's text; `file` names it in errors.
-    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
-        let s: StrategySettings = toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
-        s.rule_cdcs.validate().map_err(|e| format!("{file}: {e}"))?;
-        s.ecms.validate().map_err(|e| format!("{file}: {e}"))?;
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, StrategyError> {
+        let s: StrategySettings = toml::from_str(text).map_err(|e| StrategyError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        s.validate().map_err(|e| match e {
+            StrategyError::Invalid { field, .. } => StrategyError::Invalid {
+                file: format!("{file}: "),
+                field,
+            },
+            other => other,
+        })?;
         Ok(s)
+    }
+
+    /// Checks every section's ranges (settings made in code get the file's checks).
+    pub fn validate(&self) -> Result<(), StrategyError> {
+        self.rule_cdcs.validate()?;
+        self.ecms.validate()
     }
 }
 
@@ -50,7 +65,8 @@ pub fn build(
     name: &str,
     settings: &StrategySettings,
     s_const: Option<f64>,
-) -> Result<Box<dyn Strategy>, String> {
+) -> Result<Box<dyn Strategy>, StrategyError> {
+    settings.validate()?;
     let ecms = |mode| Ok(Box::new(Ecms::new(mode, settings.ecms.clone())) as Box<dyn Strategy>);
     match name {
         "rule-cdcs" => Ok(Box::new(RuleCdcs::new(settings.rule_cdcs.clone()))),
@@ -59,12 +75,12 @@ pub fn build(
         "aecms" => ecms(EcmsMode::Adaptive),
         "ecms-const" => match s_const {
             Some(s) if s.is_finite() && s >= 0.0 => ecms(EcmsMode::Const(s)),
-            Some(s) => Err(format!("ecms-const: --s must be a non-negative number, got {s}")),
-            None => Err("ecms-const needs its equivalence factor: add --s VALUE (for example the `s0` of `emsbench pmp`)".to_string()),
+            Some(s) => Err(StrategyError::BadFactor(s)),
+            None => Err(StrategyError::MissingFactor),
         },
-        _ => Err(format!(
-            "unknown strategy `{name}`; available: {}, pmp",
-            NAMES.join(", ")
-        )),
+        _ => Err(StrategyError::Unknown {
+            name: name.to_string(),
+            available: format!("{}, pmp", NAMES.join(", ")),
+        }),
     }
 }

@@ -56,8 +56,8 @@ impl Default for RuleCdcsSettings {
 }
 
 impl RuleCdcsSettings {
-    /// Checks the ranges.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the ranges; the error names the field.
+    pub fn validate(&self) -> Result<(), crate::error::StrategyError> {
         let checks = [
             ("rule_cdcs.ev_max_speed_kmh", self.ev_max_speed_kmh >= 0.0),
             ("rule_cdcs.min_on_time_s", self.min_on_time_s >= 0.0),
@@ -87,9 +87,10 @@ impl RuleCdcsSettings {
             ),
         ];
         match checks.iter().find(|(_, ok)| !ok) {
-            Some((field, _)) => Err(format!(
-                "invalid `{field}`: out of range (see `emsbench settings` for the defaults)"
-            )),
+            Some((field, _)) => Err(crate::error::StrategyError::Invalid {
+                file: String::new(),
+                field: field.to_string(),
+            }),
             None => Ok(()),
         }
     }
