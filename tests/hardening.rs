@@ -244,7 +244,11 @@ fn a_run_killed_mid_way_leaves_only_complete_files() {
                 if p.is_dir() {
                     stack.push(p);
                 } else if name.starts_with('.') && name.contains(".tmp") {
-                    // A temporary name: never a result, never read.
+                    // On Linux a result is written to an unnamed file and named
+                    // when whole: no temporary name is ever left. Elsewhere a
+                    // hidden temporary may be, and is never read as a result.
+                    #[cfg(target_os = "linux")]
+                    panic!("{} left behind", p.display());
                 } else {
                     complete(&p).unwrap();
                     checked += 1;

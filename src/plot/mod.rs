@@ -184,7 +184,11 @@ pub fn render(
         path: path.display().to_string(),
         message,
     };
-    let tmp = crate::io::temp_sibling(path, ".png").map_err(|e| err(e.to_string()))?;
+    // Rendered outside the target's directory, then written there atomically: a
+    // killed process leaves no partial chart beside the results.
+    let scratch = std::env::temp_dir().join("emsbench-charts");
+    let tmp = crate::io::temp_sibling(&scratch.join(path.file_name().unwrap_or_default()), ".png")
+        .map_err(|e| err(e.to_string()))?;
     let result = (|| {
         let root = BitMapBackend::new(&tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| DrawError(e.to_string()))?;
@@ -192,7 +196,12 @@ pub fn render(
         root.present().map_err(|e| DrawError(e.to_string()))
     })();
     match result {
-        Ok(()) => crate::io::commit_temp(&tmp, path).map_err(|e| err(e.to_string())),
+        Ok(()) => {
+            let written =
+                std::fs::read(&tmp).and_then(|bytes| crate::io::write_atomic(path, &bytes));
+            let _ = std::fs::remove_file(&tmp);
+            written.map_err(|e| err(e.to_string()))
+        }
         Err(m) => {
             let _ = std::fs::remove_file(&tmp);
             Err(err(m.0))
