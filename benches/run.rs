@@ -42,7 +42,7 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| {
                     let stop = AtomicBool::new(false);
                     let out = pool.install(|| run::run(&model, spec, &stop, &|_| {}, &|_| {}));
-                    assert!(out.cases.iter().all(|c| c.row.status == "ok"));
+                    assert!(out.cases.iter().all(|c| c.row.status.is_ok()));
                     out.cases.len()
                 })
             },

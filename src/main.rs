@@ -617,7 +617,18 @@ fn dp(a: &DpArgs) -> Result<()> {
     solver::dp::check(&problem, &settings)?;
     warn_grid_tolerance(step);
     let bar = progress_bar(problem.steps.len(), "dp backward");
-    let sol = solver::solve_dp(&problem, &settings, &|done| bar.set_position(done as u64))?;
+    let progress = |done: usize| bar.set_position(done as u64);
+    // The native path replays the optimum through the simulator for the full
+    // trajectory (operating points) and the same metrics as every strategy.
+    let (sol, replay) = match &native {
+        Some((model, cycle, tables)) => {
+            let r = solver::solve_dp_and_replay(
+                &problem, model, cycle, tables, &settings, &progress, started,
+            )?;
+            (r.solution, r.run)
+        }
+        None => (solver::solve_dp(&problem, &settings, &progress)?, None),
+    };
     bar.finish_and_clear();
     let pm = sol
         .metrics(&problem)
@@ -634,21 +645,6 @@ fn dp(a: &DpArgs) -> Result<()> {
             Some(*step),
         ),
     };
-    // The native path replays the optimum through the simulator for the full
-    // trajectory (operating points) and the same metrics as every strategy.
-    let mut replay = None;
-    if let (Some((model, cycle, tables)), DpStatus::Optimal) = (&native, &sol.status) {
-        let mut strat = sim::Replay::new("dp", sol.path.clone(), sol.lambda.clone(), sol.s.clone());
-        let run = sim::simulate_tables(
-            model,
-            cycle,
-            tables,
-            &mut strat,
-            &SimOptions::default(),
-            started,
-        )?;
-        replay = Some(run);
-    }
     let evals_per_s = sol.evaluations as f64 / sol.backward_s.max(1e-12);
     let mut out = match &replay {
         Some(run) => serde_json::to_value(&run.metrics)?,
@@ -1134,7 +1130,7 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             let _ = std::os::unix::fs::symlink(name, &latest);
         }
     }
-    let failed: Vec<&&emsbench::run::Row> = rows.iter().filter(|r| r.status != "ok").collect();
+    let failed: Vec<&&emsbench::run::Row> = rows.iter().filter(|r| !r.status.is_ok()).collect();
     println!(
         "{} cases ({} not ok), {} charts in {:.1} s → {}",
         rows.len(),

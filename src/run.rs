@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::convex::socp::FuelModel;
 use crate::cycle::{self, DriveCycle};
 use crate::model::{CandidateTable, Model};
-use crate::sim::{simulate_tables, Metrics, Replay, SimOptions, Trajectory};
+use crate::sim::{simulate_tables, Metrics, SimOptions, Trajectory};
 use crate::solver::{self, DpSettings, DpStatus, PmpSettings, Problem};
 use crate::strategy::{self, StrategySettings};
 
@@ -144,6 +144,63 @@ pub struct RunOutput {
     pub convex: Vec<ConvexRow>,
 }
 
+/// How a case ended; serialised as its snake-case name (`ok`, `target_missed`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CaseStatus {
+    /// Solved or simulated; a valid row.
+    Ok,
+    /// The problem has no solution (the car cannot follow the cycle, the target
+    /// cannot be reached).
+    Infeasible,
+    /// The method failed (a solver error, a refused allocation, a bad setting).
+    Error,
+    /// Not started: the run was interrupted.
+    Skipped,
+    /// PMP: no `s0` reaches the target.
+    Unreachable,
+    /// PMP: the shooting ran out of simulations.
+    IterationLimit,
+    /// PMP: converged, but the final SoC misses the target's tolerance.
+    TargetMissed,
+}
+
+impl CaseStatus {
+    /// The name as in the summary.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CaseStatus::Ok => "ok",
+            CaseStatus::Infeasible => "infeasible",
+            CaseStatus::Error => "error",
+            CaseStatus::Skipped => "skipped",
+            CaseStatus::Unreachable => "unreachable",
+            CaseStatus::IterationLimit => "iteration_limit",
+            CaseStatus::TargetMissed => "target_missed",
+        }
+    }
+
+    /// Whether the row is a valid result.
+    pub fn is_ok(self) -> bool {
+        self == CaseStatus::Ok
+    }
+
+    /// The status of a PMP solution.
+    pub fn of_pmp(status: &solver::PmpStatus) -> Self {
+        match status {
+            solver::PmpStatus::Optimal | solver::PmpStatus::Inactive => CaseStatus::Ok,
+            solver::PmpStatus::Unreachable { .. } => CaseStatus::Unreachable,
+            solver::PmpStatus::IterationLimit => CaseStatus::IterationLimit,
+            solver::PmpStatus::TargetMissed { .. } => CaseStatus::TargetMissed,
+        }
+    }
+}
+
+impl std::fmt::Display for CaseStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// One row of the summary: a cycle × strategy case.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Row {
@@ -151,8 +208,8 @@ pub struct Row {
     pub cycle: String,
     /// Strategy.
     pub strategy: String,
-    /// `ok`, or what went wrong (`infeasible`, `error`, `unreachable`, `skipped`).
-    pub status: String,
+    /// How the case ended.
+    pub status: CaseStatus,
     /// The message of a failed case.
     pub message: Option<String>,
     /// Distance [km].
@@ -196,11 +253,11 @@ pub struct Case {
     pub trajectory: Option<Trajectory>,
 }
 
-fn row_from(m: &Metrics, status: &str, s0: Option<f64>, runtime_s: f64) -> Row {
+fn row_from(m: &Metrics, status: CaseStatus, s0: Option<f64>, runtime_s: f64) -> Row {
     Row {
         cycle: m.cycle.clone(),
         strategy: m.strategy.clone(),
-        status: status.to_string(),
+        status,
         message: None,
         distance_km: Some(m.distance_km),
         fuel_g: Some(m.fuel_g),
@@ -219,12 +276,18 @@ fn row_from(m: &Metrics, status: &str, s0: Option<f64>, runtime_s: f64) -> Row {
     }
 }
 
-fn failed(cycle: &str, strategy: &str, status: &str, message: String, runtime_s: f64) -> Case {
+fn failed(
+    cycle: &str,
+    strategy: &str,
+    status: CaseStatus,
+    message: String,
+    runtime_s: f64,
+) -> Case {
     Case {
         row: Row {
             cycle: cycle.to_string(),
             strategy: strategy.to_string(),
-            status: status.to_string(),
+            status,
             message: Some(message),
             distance_km: None,
             fuel_g: None,
@@ -259,46 +322,35 @@ fn run_case(
     let elapsed = || started.elapsed().as_secs_f64();
     match strategy {
         "dp" => {
-            let p = Problem::from_tables(model, cycle, tables, spec.soc_step);
             let settings = DpSettings {
                 soc_step: spec.soc_step,
                 max_memory_bytes: spec.max_memory_bytes,
                 ..DpSettings::default()
             };
-            let sol = match solver::solve_dp(&p, &settings, &|_| {}) {
-                Ok(sol) => sol,
-                Err(e) => return failed(name, strategy, "error", e.to_string(), elapsed()),
-            };
-            if let DpStatus::Infeasible {
-                step,
-                time_s,
-                reason,
-            } = &sol.status
+            let p = Problem::from_tables(model, cycle, tables, spec.soc_step);
+            match solver::solve_dp_and_replay(&p, model, cycle, tables, &settings, &|_| {}, started)
             {
-                return failed(
-                    name,
-                    strategy,
-                    "infeasible",
-                    format!("{reason} (step {step}, t = {time_s:.1} s)"),
-                    elapsed(),
-                );
-            }
-            let mut replay = Replay::new("dp", sol.path.clone(), sol.lambda.clone(), sol.s.clone());
-            match simulate_tables(model, cycle, tables, &mut replay, &opts, started) {
-                Ok(r) => Case {
-                    row: row_from(&r.metrics, "ok", None, elapsed()),
+                Ok(solver::DpRun { run: Some(r), .. }) => Case {
+                    row: row_from(&r.metrics, CaseStatus::Ok, None, elapsed()),
                     trajectory: Some(r.trajectory),
                 },
-                Err(e) => failed(name, strategy, "error", e.to_string(), elapsed()),
+                Ok(solver::DpRun { solution, .. }) => {
+                    let message = match &solution.status {
+                        DpStatus::Infeasible {
+                            step,
+                            time_s,
+                            reason,
+                        } => format!("{reason} (step {step}, t = {time_s:.1} s)"),
+                        DpStatus::Optimal => "no replay".to_string(),
+                    };
+                    failed(name, strategy, CaseStatus::Infeasible, message, elapsed())
+                }
+                Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
             }
         }
         "pmp" => match solver::shoot_pmp(model, cycle, tables, &PmpSettings::default(), &opts) {
             Ok(sol) => {
-                let status = if sol.status.is_optimal() {
-                    "ok"
-                } else {
-                    sol.status.as_str()
-                };
+                let status = CaseStatus::of_pmp(&sol.status);
                 let mut row = row_from(&sol.run.metrics, status, Some(sol.s0), elapsed());
                 if !sol.status.is_optimal() {
                     // Not a reference: the report lists it with the reason, and
@@ -318,17 +370,17 @@ fn run_case(
                     trajectory: Some(sol.run.trajectory),
                 }
             }
-            Err(e) => failed(name, strategy, "error", e.to_string(), elapsed()),
+            Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
         },
         _ => match strategy::build(strategy, &spec.settings, None) {
             Ok(mut s) => match simulate_tables(model, cycle, tables, s.as_mut(), &opts, started) {
                 Ok(r) => Case {
-                    row: row_from(&r.metrics, "ok", None, elapsed()),
+                    row: row_from(&r.metrics, CaseStatus::Ok, None, elapsed()),
                     trajectory: Some(r.trajectory),
                 },
-                Err(e) => failed(name, strategy, "error", e.to_string(), elapsed()),
+                Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
             },
-            Err(e) => failed(name, strategy, "error", e.to_string(), elapsed()),
+            Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
         },
     }
 }
@@ -353,7 +405,7 @@ pub fn run(
         .map(|c| {
             let started = Instant::now();
             // Every strategy of the cycle ends with the same status and message.
-            let all = |status: &str, msg: String, secs: f64| -> Vec<Case> {
+            let all = |status: CaseStatus, msg: String, secs: f64| -> Vec<Case> {
                 spec.strategies
                     .iter()
                     .map(|s| failed(c, s, status, msg.clone(), secs))
@@ -361,19 +413,23 @@ pub fn run(
             };
             if stop.load(Ordering::Relaxed) {
                 return (
-                    all("skipped", "interrupted before it started".to_string(), 0.0),
+                    all(
+                        CaseStatus::Skipped,
+                        "interrupted before it started".to_string(),
+                        0.0,
+                    ),
                     Vec::new(),
                     None,
                 );
             }
             let prepared = cycle::resolve(c)
-                .map_err(|e| ("error", e.to_string()))
+                .map_err(|e| (CaseStatus::Error, e.to_string()))
                 .and_then(|cy| match model.tables_within(&cy, spec.max_memory_bytes) {
                     Ok(t) => Ok((cy, t)),
                     Err(e @ crate::model::TablesError::CannotFollow(_)) => {
-                        Err(("infeasible", e.to_string()))
+                        Err((CaseStatus::Infeasible, e.to_string()))
                     }
-                    Err(e) => Err(("error", e.to_string())),
+                    Err(e) => Err((CaseStatus::Error, e.to_string())),
                 });
             let (cycle, tables) = match prepared {
                 Ok(p) => p,
@@ -388,7 +444,7 @@ pub fn run(
                 .iter()
                 .map(|s| {
                     if stop.load(Ordering::Relaxed) {
-                        return failed(c, s, "skipped", "interrupted".to_string(), 0.0);
+                        return failed(c, s, CaseStatus::Skipped, "interrupted".to_string(), 0.0);
                     }
                     let mut case = run_case(model, &cycle, &tables, s, spec);
                     // Name rows by the user's cycle spec, not the resolved name.
@@ -399,7 +455,7 @@ pub fn run(
                 .collect();
             let dp = cases
                 .iter()
-                .find(|c| c.row.strategy == "dp" && c.row.status == "ok")
+                .find(|c| c.row.strategy == "dp" && c.row.status.is_ok())
                 .map(|c| &c.row);
             let dp_fuel = dp.and_then(|r| r.fuel_corrected_g);
             let target_active = dp.and_then(|r| r.soc_final).is_some_and(|soc| {
@@ -420,7 +476,7 @@ pub fn run(
                 .then(|| {
                     cases
                         .iter()
-                        .find(|c| c.row.strategy == "dp" && c.row.status == "ok")
+                        .find(|c| c.row.strategy == "dp" && c.row.status.is_ok())
                         .and_then(|c| c.trajectory.as_ref().zip(c.row.fuel_g))
                         .map(|(t, fuel)| convex_row(model, &cycle, &tables, c, t, fuel))
                 })

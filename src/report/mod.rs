@@ -194,7 +194,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     let chart_path = |name: &str| format!("{CHART_DIR}/{name}.png");
 
     let _ = writeln!(md, "# emsbench report — run {}\n", r.run_id);
-    let ok = r.cases.iter().filter(|c| c.row.status == "ok").count();
+    let ok = r.cases.iter().filter(|c| c.row.status.is_ok()).count();
     let _ = writeln!(
         md,
         "`{}`\n\n{} cases ({} ok) on {} cycles × {} strategies in {:.1} s; DP grid {:.3} % SoC \
@@ -745,7 +745,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 w.strategy.clone(),
                 match &w.message {
                     Some(m) => format!("{}: {}", w.status, md_escape(&m.replace('\n', " "))),
-                    None => w.status.clone(),
+                    None => w.status.to_string(),
                 },
                 f(w.distance_km, 1),
                 f(w.fuel_g, 1),

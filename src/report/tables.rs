@@ -63,7 +63,7 @@ impl<'a> Cases<'a> {
     pub fn case(&self, cycle: &str, strategy: &str) -> Option<&'a Case> {
         self.cases
             .iter()
-            .find(|c| c.row.cycle == cycle && c.row.strategy == strategy && c.row.status == "ok")
+            .find(|c| c.row.cycle == cycle && c.row.strategy == strategy && c.row.status.is_ok())
     }
 
     /// The trajectory of a finished case.
