@@ -20,6 +20,8 @@ fn bench(c: &mut Criterion) {
         estimate_errors_pct: Vec::new(),
         convex: false,
         max_memory_bytes: emsbench::limits::DEFAULT_MAX_MEMORY_BYTES,
+        registry: run::Registry::builtin(),
+        sweep: None,
     };
     let cases = spec.cycles.len() * spec.strategies.len();
     let mut g = c.benchmark_group("run");

@@ -268,6 +268,14 @@ pub enum StrategyError {
         /// The names that exist.
         available: String,
     },
+    /// A name a registry cannot take (empty, not `[a-z0-9_-]`, or taken).
+    #[error("cannot register strategy `{name}`: {reason}")]
+    BadName {
+        /// The name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
     /// `ecms-const` needs its factor.
     #[error("ecms-const needs its equivalence factor: add --s VALUE (for example the `s0` of `emsbench pmp`)")]
     MissingFactor,

@@ -43,6 +43,7 @@ pub mod limits;
 pub mod model;
 pub mod plot;
 pub mod report;
+pub mod results;
 pub mod run;
 pub mod sim;
 pub mod solver;

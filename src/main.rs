@@ -911,18 +911,10 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
             .map(|s| s.to_string())
             .collect()
     });
-    for s in &strategies {
-        anyhow::ensure!(
-            s == "dp" || s == "pmp" || strategy::NAMES.contains(&s.as_str()) && s != "ecms-const",
-            "unknown strategy `{s}` in --strategies; available: dp, pmp, {}",
-            strategy::NAMES
-                .iter()
-                .filter(|&&n| n != "ecms-const")
-                .copied()
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
+    let registry = emsbench::run::Registry::builtin();
+    registry
+        .check(&strategies)
+        .map_err(|e| anyhow::anyhow!("--strategies: {e}"))?;
     let stamp = utc_stamp(std::time::SystemTime::now());
     let default_out = a.out.is_none();
     let out = match &a.out {
@@ -963,6 +955,8 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         soc_step: a.soc_step,
         settings: settings.clone(),
         max_memory_bytes,
+        registry,
+        sweep: (!a.no_experiments).then(|| "nedc".to_string()),
         convex: !a.no_experiments,
         estimate_errors_pct: if a.no_experiments {
             Vec::new()
@@ -991,136 +985,33 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
         &|case| {
             bar.inc(1);
             bar.set_message(format!("{} {}", case.row.cycle, case.row.strategy));
-            if let Some(t) = &case.trajectory {
-                let p = traj_dir.join(format!(
-                    "{}__{}.csv",
-                    emsbench::report::file_stem(&case.row.cycle),
-                    case.row.strategy
-                ));
-                if let Err(e) = write_atomic(&p, trajectory_csv(t).as_bytes()) {
-                    if let Ok(mut w) = write_errors.lock() {
-                        w.push(format!("{}: {e}", p.display()));
-                    }
+            if let Err(e) = emsbench::results::write_trajectory(&out, case) {
+                if let Ok(mut w) = write_errors.lock() {
+                    w.push(e.to_string());
                 }
             }
         },
         &on_estimate,
     );
     let cases_wall_s = started.elapsed().as_secs_f64();
-    let cases = &output.cases;
-    let rows: Vec<&emsbench::run::Row> = cases.iter().map(|c| &c.row).collect();
-    write_atomic(
-        &out.join("summary.json"),
-        serde_json::to_string_pretty(&rows)?.as_bytes(),
-    )
-    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in &rows {
-        w.serialize(r)?;
+    for w in &output.warnings {
+        bar.suspend(|| eprintln!("warning: {w}"));
     }
-    let csv_bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-    write_atomic(&out.join("summary.csv"), &csv_bytes)
-        .with_context(|| format!("cannot write {}", out.join("summary.csv").display()))?;
-    let run_json = serde_json::json!({
-        "format": "emsbench.run.v1",
-        "run_id": out.file_name().map(|n| n.to_string_lossy().into_owned()),
-        "started_utc": stamp,
-        "emsbench_version": env!("CARGO_PKG_VERSION"),
-        "command": std::env::args().collect::<Vec<_>>(),
-        "cycles": spec.cycles,
-        "strategies": spec.strategies,
-        "soc_step": spec.soc_step,
-        "interrupted": stop.load(Ordering::SeqCst),
-        "wall_s": started.elapsed().as_secs_f64(),
-        "machine": {
-            "cpu": std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| {
-                c.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string())
-            }),
-            "threads": rayon::current_num_threads(),
-            "os": std::env::consts::OS,
-            "arch": std::env::consts::ARCH,
-        },
-        "vehicle_toml": model.vehicle.config.to_toml(),
-        "settings_toml": toml::to_string(&settings)?,
-    });
-    write_atomic(
-        &out.join("run.json"),
-        serde_json::to_string_pretty(&run_json)?.as_bytes(),
-    )
-    .with_context(|| format!("cannot write {}", out.join("run.json").display()))?;
-    let sweep = if a.no_experiments || stop.load(Ordering::SeqCst) {
-        None
-    } else {
-        bar.set_message("equivalence-factor sweep on nedc");
-        // The sweep is an extra: when it cannot run (a vehicle that cannot follow
-        // NEDC, too few charging or discharging runs) the report goes on without it.
-        let swept = load_cycle("nedc").and_then(|nedc| {
-            let tables = model.tables(&nedc)?;
-            Ok(analysis::sweep(
-                &model,
-                &nedc,
-                &tables,
-                &settings.ecms,
-                &SweepSettings::default(),
-            )?)
-        });
-        match swept {
-            Ok(r) => {
-                write_atomic(
-                    &out.join("sweep.json"),
-                    serde_json::to_string_pretty(&r)?.as_bytes(),
-                )
-                .with_context(|| format!("cannot write {}", out.join("sweep.json").display()))?;
-                Some(r)
-            }
-            Err(e) => {
-                bar.suspend(|| {
-                    eprintln!("warning: the equivalence-factor sweep on nedc did not run: {e:#}")
-                });
-                None
-            }
-        }
-    };
-    if !output.convex.is_empty() {
-        let mut w = csv::Writer::from_writer(Vec::new());
-        for r in &output.convex {
-            w.serialize(r)?;
-        }
-        let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-        write_atomic(&out.join("convex.csv"), &bytes)
-            .with_context(|| format!("cannot write {}", out.join("convex.csv").display()))?;
-    }
-    if !output.estimate.is_empty() {
-        let mut w = csv::Writer::from_writer(Vec::new());
-        for p in &output.estimate {
-            w.serialize(p)?;
-        }
-        let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-        write_atomic(&out.join("estimate.csv"), &bytes)
-            .with_context(|| format!("cannot write {}", out.join("estimate.csv").display()))?;
-    }
-    bar.set_message("report and charts");
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    bar.set_message("summary, report and charts");
     let run_id = out
         .file_name()
         .map_or_else(|| stamp.clone(), |n| n.to_string_lossy().into_owned());
-    let report = emsbench::report::write(
-        &out,
-        &emsbench::report::ReportInput {
-            run_id: &run_id,
-            command: &command,
-            wall_s: cases_wall_s,
-            experiments: !a.no_experiments,
-            interrupted: stop.load(Ordering::SeqCst),
-            soc_step: spec.soc_step,
-            model: &model,
-            cases,
-            estimate: &output.estimate,
-            convex: &output.convex,
-            sweep: sweep.as_ref(),
-        },
-    )
-    .context("cannot write the report")?;
+    let meta = emsbench::results::RunMeta {
+        run_id,
+        started_utc: stamp.clone(),
+        command: std::env::args().collect(),
+        cases_wall_s,
+        wall_s: started.elapsed().as_secs_f64(),
+        interrupted: stop.load(Ordering::SeqCst),
+        experiments: !a.no_experiments,
+    };
+    let report = emsbench::results::write_results(&out, &model, &spec, &output, &meta)?;
+    let rows: Vec<&emsbench::run::Row> = output.cases.iter().map(|c| &c.row).collect();
     bar.finish_and_clear();
     if default_out {
         let latest = PathBuf::from("results").join("latest");

@@ -16,7 +16,117 @@ use crate::cycle::{self, DriveCycle};
 use crate::model::{CandidateTable, Model};
 use crate::sim::{simulate_tables, Metrics, SimOptions, Trajectory};
 use crate::solver::{self, DpSettings, DpStatus, PmpSettings, Problem};
+use crate::error::StrategyError;
+use crate::sim::Strategy;
 use crate::strategy::{self, StrategySettings};
+
+/// A causal strategy's constructor: a fresh controller from the run's settings.
+pub type StrategyFactory = std::sync::Arc<
+    dyn Fn(&StrategySettings) -> Result<Box<dyn Strategy>, StrategyError> + Send + Sync,
+>;
+
+/// A method a run can score: the DP (the reference), PMP, or a causal strategy
+/// built by its factory.
+#[derive(Clone)]
+pub enum Method {
+    /// Dynamic programming: the global optimum.
+    Dp,
+    /// Pontryagin shooting.
+    Pmp,
+    /// A causal strategy on the simulator.
+    Causal(StrategyFactory),
+}
+
+/// The methods a run knows by name, in order. [`Registry::builtin`] holds the
+/// suite's own; user code adds its strategies with [`Registry::register`], and
+/// they join a run and its report like any other (see `examples/user_strategy.rs`).
+#[derive(Clone)]
+pub struct Registry {
+    methods: Vec<(String, Method)>,
+}
+
+impl std::fmt::Debug for Registry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.names()).finish()
+    }
+}
+
+impl Default for Registry {
+    fn default() -> Self {
+        Self::builtin()
+    }
+}
+
+impl Registry {
+    /// The suite's methods: `dp`, `pmp`, and the causal strategies of
+    /// [`strategy::NAMES`] but `ecms-const` (it needs its factor: register it
+    /// with one).
+    pub fn builtin() -> Self {
+        let mut r = Registry {
+            methods: vec![("dp".into(), Method::Dp), ("pmp".into(), Method::Pmp)],
+        };
+        for name in strategy::NAMES.iter().filter(|&&n| n != "ecms-const") {
+            let owned = name.to_string();
+            r.methods.push((
+                owned.clone(),
+                Method::Causal(std::sync::Arc::new(move |st: &StrategySettings| {
+                    strategy::build(&owned, st, None)
+                })),
+            ));
+        }
+        r
+    }
+
+    /// Adds a causal strategy under `name` (lower-case letters, digits, `-`, `_`:
+    /// it names files; not taken already).
+    pub fn register(
+        &mut self,
+        name: &str,
+        factory: impl Fn(&StrategySettings) -> Result<Box<dyn Strategy>, StrategyError>
+            + Send
+            + Sync
+            + 'static,
+    ) -> Result<&mut Self, StrategyError> {
+        let bad = |reason: &str| StrategyError::BadName {
+            name: name.to_string(),
+            reason: reason.to_string(),
+        };
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
+        {
+            return Err(bad("use lower-case letters, digits, `-` and `_`"));
+        }
+        if self.get(name).is_some() {
+            return Err(bad("the name is taken"));
+        }
+        self.methods
+            .push((name.to_string(), Method::Causal(std::sync::Arc::new(factory))));
+        Ok(self)
+    }
+
+    /// The method of `name`.
+    pub fn get(&self, name: &str) -> Option<&Method> {
+        self.methods.iter().find(|(n, _)| n == name).map(|(_, m)| m)
+    }
+
+    /// The names, in order.
+    pub fn names(&self) -> Vec<&str> {
+        self.methods.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    /// Checks that every name of `strategies` is known: the error lists them.
+    pub fn check(&self, strategies: &[String]) -> Result<(), StrategyError> {
+        match strategies.iter().find(|s| self.get(s).is_none()) {
+            Some(s) => Err(StrategyError::Unknown {
+                name: s.clone(),
+                available: self.names().join(", "),
+            }),
+            None => Ok(()),
+        }
+    }
+}
 
 /// Strategies of a default run, DP first (the reference of the gaps).
 pub const DEFAULT_STRATEGIES: [&str; 6] = [
@@ -56,6 +166,12 @@ pub struct RunSpec {
     pub convex: bool,
     /// Largest allocation one DP solve may make [bytes].
     pub max_memory_bytes: u64,
+    /// The methods the strategy names refer to ([`Registry::builtin`], or with
+    /// user strategies added).
+    pub registry: Registry,
+    /// The cycle of the equivalence-factor sweep run after the cases (the
+    /// thesis swept NEDC); `None` to skip it.
+    pub sweep: Option<String>,
 }
 
 /// The convex cross-check on one cycle (see [`crate::convex`]).
@@ -142,6 +258,11 @@ pub struct RunOutput {
     pub estimate: Vec<EstimatePoint>,
     /// The convex cross-check, one row per cycle it ran on.
     pub convex: Vec<ConvexRow>,
+    /// The equivalence-factor sweep, when it was asked for and ran.
+    pub sweep: Option<crate::analysis::SweepResult>,
+    /// Why an asked-for extra did not run (the sweep on a vehicle that cannot
+    /// follow its cycle, too few charging runs): the run goes on without it.
+    pub warnings: Vec<String>,
 }
 
 /// How a case ended; serialised as its snake-case name (`ok`, `target_missed`).
@@ -320,8 +441,15 @@ fn run_case(
     let opts = SimOptions::default();
     let name = &cycle.name();
     let elapsed = || started.elapsed().as_secs_f64();
-    match strategy {
-        "dp" => {
+    let Some(method) = spec.registry.get(strategy) else {
+        let e = StrategyError::Unknown {
+            name: strategy.to_string(),
+            available: spec.registry.names().join(", "),
+        };
+        return failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed());
+    };
+    match method {
+        Method::Dp => {
             let settings = DpSettings {
                 soc_step: spec.soc_step,
                 max_memory_bytes: spec.max_memory_bytes,
@@ -348,7 +476,7 @@ fn run_case(
                 Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
             }
         }
-        "pmp" => match solver::shoot_pmp(model, cycle, tables, &PmpSettings::default(), &opts) {
+        Method::Pmp => match solver::shoot_pmp(model, cycle, tables, &PmpSettings::default(), &opts) {
             Ok(sol) => {
                 let status = CaseStatus::of_pmp(&sol.status);
                 let mut row = row_from(&sol.run.metrics, status, Some(sol.s0), elapsed());
@@ -372,12 +500,18 @@ fn run_case(
             }
             Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
         },
-        _ => match strategy::build(strategy, &spec.settings, None) {
+        Method::Causal(factory) => match factory(&spec.settings) {
             Ok(mut s) => match simulate_tables(model, cycle, tables, s.as_mut(), &opts, started) {
-                Ok(r) => Case {
-                    row: row_from(&r.metrics, CaseStatus::Ok, None, elapsed()),
-                    trajectory: Some(r.trajectory),
-                },
+                Ok(r) => {
+                    let mut row = row_from(&r.metrics, CaseStatus::Ok, None, elapsed());
+                    // The registered name, whatever the controller calls itself:
+                    // it names the row, the trajectory file and the report's series.
+                    row.strategy = strategy.to_string();
+                    Case {
+                        row,
+                        trajectory: Some(r.trajectory),
+                    }
+                }
                 Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
             },
             Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
@@ -488,13 +622,41 @@ pub fn run(
         cases: Vec::new(),
         estimate: Vec::new(),
         convex: Vec::new(),
+        sweep: None,
+        warnings: Vec::new(),
     };
     for (cases, estimate, convex) in per_cycle {
         out.cases.extend(cases);
         out.estimate.extend(estimate);
         out.convex.extend(convex);
     }
+    if let (Some(c), false) = (&spec.sweep, stop.load(Ordering::SeqCst)) {
+        match sweep_on(model, c, &spec.settings) {
+            Ok(r) => out.sweep = Some(r),
+            Err(e) => out
+                .warnings
+                .push(format!("the equivalence-factor sweep on {c} did not run: {e}")),
+        }
+    }
     out
+}
+
+/// The equivalence-factor sweep on the cycle `spec` with the run's ECMS settings.
+fn sweep_on(
+    model: &Model,
+    spec: &str,
+    settings: &StrategySettings,
+) -> Result<crate::analysis::SweepResult, String> {
+    let cycle = cycle::resolve(spec).map_err(|e| e.to_string())?;
+    let tables = model.tables(&cycle).map_err(|e| e.to_string())?;
+    crate::analysis::sweep(
+        model,
+        &cycle,
+        &tables,
+        &settings.ecms,
+        &crate::analysis::SweepSettings::default(),
+    )
+    .map_err(|e| e.to_string())
 }
 
 /// The convex cross-check on the DP's replayed schedule.

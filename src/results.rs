@@ -1,0 +1,178 @@
+//! A run's results directory: the summary, the run record, the experiments'
+//! tables, the trajectories and the report, each file written atomically.
+//!
+//! The top layer of the library: it reads the run ([`crate::run`]) and renders
+//! the report ([`crate::report`]); the command line only calls it.
+//!
+//! ```text
+//! DIR/summary.json, summary.csv   one row per cycle × strategy
+//! DIR/run.json                    command, version, machine, vehicle and settings
+//! DIR/sweep.json                  the equivalence-factor sweep, when it ran
+//! DIR/convex.csv, estimate.csv    the convex cross-check, the trip-distance study
+//! DIR/trajectories/C__S.csv       one per case that ran ([`write_trajectory`])
+//! DIR/report.md, charts/          the report
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::io::{trajectory_csv, write_atomic};
+use crate::model::Model;
+use crate::report::{self, Report, ReportError, ReportInput};
+use crate::run::{Case, RunOutput, RunSpec};
+
+/// A results file could not be written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ResultsError {
+    /// A file could not be written.
+    #[error("cannot write {}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A table could not be serialised.
+    #[error("cannot serialise {what}: {message}")]
+    Serialise {
+        /// The file.
+        what: String,
+        /// The serialiser's message.
+        message: String,
+    },
+    /// The report could not be written.
+    #[error("cannot write the report: {0}")]
+    Report(#[from] ReportError),
+}
+
+/// What the run record says about how the run was made.
+#[derive(Debug, Clone)]
+pub struct RunMeta {
+    /// Run id (the directory's name).
+    pub run_id: String,
+    /// Start time, `YYYYMMDDTHHMMSSZ`.
+    pub started_utc: String,
+    /// The command line, word by word.
+    pub command: Vec<String>,
+    /// Wall time of the cases [s].
+    pub cases_wall_s: f64,
+    /// Wall time until the results were written [s].
+    pub wall_s: f64,
+    /// Whether the run was interrupted.
+    pub interrupted: bool,
+    /// Whether the report's extra experiments were asked for.
+    pub experiments: bool,
+}
+
+/// The path of a case's trajectory in `dir`.
+pub fn trajectory_path(dir: &Path, cycle: &str, strategy: &str) -> PathBuf {
+    dir.join("trajectories")
+        .join(format!("{}__{strategy}.csv", report::file_stem(cycle)))
+}
+
+/// Writes a finished case's trajectory (a case that did not run has none).
+pub fn write_trajectory(dir: &Path, case: &Case) -> Result<(), ResultsError> {
+    let Some(t) = &case.trajectory else {
+        return Ok(());
+    };
+    let path = trajectory_path(dir, &case.row.cycle, &case.row.strategy);
+    write_atomic(&path, trajectory_csv(t).as_bytes()).map_err(|source| ResultsError::Io { path, source })
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), ResultsError> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes).map_err(|source| ResultsError::Io { path, source })
+}
+
+fn json(dir: &Path, name: &str, value: &impl Serialize) -> Result<(), ResultsError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| ResultsError::Serialise {
+        what: name.to_string(),
+        message: e.to_string(),
+    })?;
+    write(dir, name, text.as_bytes())
+}
+
+fn csv_table<T: Serialize>(dir: &Path, name: &str, rows: &[T]) -> Result<(), ResultsError> {
+    let err = |e: &dyn std::fmt::Display| ResultsError::Serialise {
+        what: name.to_string(),
+        message: e.to_string(),
+    };
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| err(&e))?;
+    }
+    let bytes = w.into_inner().map_err(|e| err(&e))?;
+    write(dir, name, &bytes)
+}
+
+/// Writes every results file of a finished run but the trajectories (written
+/// as cases finish, [`write_trajectory`]) into `dir`, and the report.
+pub fn write_results(
+    dir: &Path,
+    model: &Model,
+    spec: &RunSpec,
+    output: &RunOutput,
+    meta: &RunMeta,
+) -> Result<Report, ResultsError> {
+    let rows: Vec<&crate::run::Row> = output.cases.iter().map(|c| &c.row).collect();
+    json(dir, "summary.json", &rows)?;
+    csv_table(dir, "summary.csv", &rows)?;
+    let settings_toml = toml::to_string(&spec.settings).map_err(|e| ResultsError::Serialise {
+        what: "run.json".into(),
+        message: e.to_string(),
+    })?;
+    let run_json = serde_json::json!({
+        "format": "emsbench.run.v1",
+        "run_id": meta.run_id,
+        "started_utc": meta.started_utc,
+        "emsbench_version": env!("CARGO_PKG_VERSION"),
+        "command": meta.command,
+        "cycles": spec.cycles,
+        "strategies": spec.strategies,
+        "soc_step": spec.soc_step,
+        "interrupted": meta.interrupted,
+        "wall_s": meta.wall_s,
+        "machine": {
+            "cpu": std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| {
+                c.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split(':').nth(1))
+                    .map(|s| s.trim().to_string())
+            }),
+            "threads": rayon::current_num_threads(),
+            "os": std::env::consts::OS,
+            "arch": std::env::consts::ARCH,
+        },
+        "vehicle_toml": model.vehicle.config.to_toml(),
+        "settings_toml": settings_toml,
+    });
+    json(dir, "run.json", &run_json)?;
+    if let Some(sweep) = &output.sweep {
+        json(dir, "sweep.json", sweep)?;
+    }
+    if !output.convex.is_empty() {
+        csv_table(dir, "convex.csv", &output.convex)?;
+    }
+    if !output.estimate.is_empty() {
+        csv_table(dir, "estimate.csv", &output.estimate)?;
+    }
+    let command = meta.command.join(" ");
+    Ok(report::write(
+        dir,
+        &ReportInput {
+            run_id: &meta.run_id,
+            command: &command,
+            wall_s: meta.cases_wall_s,
+            experiments: meta.experiments,
+            interrupted: meta.interrupted,
+            soc_step: spec.soc_step,
+            model,
+            cases: &output.cases,
+            estimate: &output.estimate,
+            convex: &output.convex,
+            sweep: output.sweep.as_ref(),
+        },
+    )?)
+}
