@@ -78,7 +78,8 @@ pub fn write_trajectory(dir: &Path, case: &Case) -> Result<(), ResultsError> {
         return Ok(());
     };
     let path = trajectory_path(dir, &case.row.cycle, &case.row.strategy);
-    write_atomic(&path, trajectory_csv(t).as_bytes()).map_err(|source| ResultsError::Io { path, source })
+    write_atomic(&path, trajectory_csv(t).as_bytes())
+        .map_err(|source| ResultsError::Io { path, source })
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), ResultsError> {

@@ -13,11 +13,11 @@ use serde::Serialize;
 
 use crate::convex::socp::FuelModel;
 use crate::cycle::{self, DriveCycle};
+use crate::error::StrategyError;
 use crate::model::{CandidateTable, Model};
+use crate::sim::Strategy;
 use crate::sim::{simulate_tables, Metrics, SimOptions, Trajectory};
 use crate::solver::{self, DpSettings, DpStatus, PmpSettings, Problem};
-use crate::error::StrategyError;
-use crate::sim::Strategy;
 use crate::strategy::{self, StrategySettings};
 
 /// A causal strategy's constructor: a fresh controller from the run's settings.
@@ -101,8 +101,10 @@ impl Registry {
         if self.get(name).is_some() {
             return Err(bad("the name is taken"));
         }
-        self.methods
-            .push((name.to_string(), Method::Causal(std::sync::Arc::new(factory))));
+        self.methods.push((
+            name.to_string(),
+            Method::Causal(std::sync::Arc::new(factory)),
+        ));
         Ok(self)
     }
 
@@ -476,14 +478,15 @@ fn run_case(
                 Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
             }
         }
-        Method::Pmp => match solver::shoot_pmp(model, cycle, tables, &PmpSettings::default(), &opts) {
-            Ok(sol) => {
-                let status = CaseStatus::of_pmp(&sol.status);
-                let mut row = row_from(&sol.run.metrics, status, Some(sol.s0), elapsed());
-                if !sol.status.is_optimal() {
-                    // Not a reference: the report lists it with the reason, and
-                    // its s0 stays out of the equivalence-factor validation.
-                    row.message = Some(format!(
+        Method::Pmp => {
+            match solver::shoot_pmp(model, cycle, tables, &PmpSettings::default(), &opts) {
+                Ok(sol) => {
+                    let status = CaseStatus::of_pmp(&sol.status);
+                    let mut row = row_from(&sol.run.metrics, status, Some(sol.s0), elapsed());
+                    if !sol.status.is_optimal() {
+                        // Not a reference: the report lists it with the reason, and
+                        // its s0 stays out of the equivalence-factor validation.
+                        row.message = Some(format!(
                         "PMP shooting ended `{}` after {} simulations: SoC_N − target = {:+.5} \
                          (tolerance {:.0e}); s0 {:.5} is not the optimal co-state",
                         sol.status.as_str(),
@@ -492,14 +495,15 @@ fn run_case(
                         PmpSettings::default().soc_tolerance,
                         sol.s0
                     ));
+                    }
+                    Case {
+                        row,
+                        trajectory: Some(sol.run.trajectory),
+                    }
                 }
-                Case {
-                    row,
-                    trajectory: Some(sol.run.trajectory),
-                }
+                Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
             }
-            Err(e) => failed(name, strategy, CaseStatus::Error, e.to_string(), elapsed()),
-        },
+        }
         Method::Causal(factory) => match factory(&spec.settings) {
             Ok(mut s) => match simulate_tables(model, cycle, tables, s.as_mut(), &opts, started) {
                 Ok(r) => {
@@ -633,9 +637,9 @@ pub fn run(
     if let (Some(c), false) = (&spec.sweep, stop.load(Ordering::SeqCst)) {
         match sweep_on(model, c, &spec.settings) {
             Ok(r) => out.sweep = Some(r),
-            Err(e) => out
-                .warnings
-                .push(format!("the equivalence-factor sweep on {c} did not run: {e}")),
+            Err(e) => out.warnings.push(format!(
+                "the equivalence-factor sweep on {c} did not run: {e}"
+            )),
         }
     }
     out
