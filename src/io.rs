@@ -1,9 +1,7 @@
-//! Output files: atomic writes, trajectory CSV.
+//! Output files written atomically.
 
 use std::io::Write;
 use std::path::Path;
-
-use crate::sim::Trajectory;
 
 /// A temporary path beside `path` (same directory, created if missing), hidden,
 /// tagged with the process id and a counter, ending in `ext` (for writers that infer the format
@@ -98,73 +96,6 @@ mod unnamed {
             Err(e) => Err(e.into()),
         }
     }
-}
-
-/// Column names of the trajectory CSV.
-pub const TRAJECTORY_COLUMNS: [&str; 23] = [
-    "time_s",
-    "distance_m",
-    "speed_mps",
-    "soc",
-    "current_a",
-    "fuel_gps",
-    "engine_on",
-    "gear",
-    "battery_w",
-    "battery_loss_w",
-    "s",
-    "lambda",
-    "u1",
-    "u2",
-    "engine_rpm",
-    "engine_torque_nm",
-    "em_rpm",
-    "em_torque_nm",
-    "isg_rpm",
-    "isg_torque_nm",
-    "front_wheel_w",
-    "rear_wheel_w",
-    "friction_brake_w",
-];
-
-/// The trajectory as CSV: one row per sample `t_k`, with the state at `t_k` and the
-/// control applied over `[t_k, t_{k+1}]` (the last row's step columns are zero).
-pub fn trajectory_csv(t: &Trajectory) -> String {
-    let mut out = TRAJECTORY_COLUMNS.join(",");
-    out.push('\n');
-    let rpm = |w: f64| w / crate::vehicle::RPM;
-    for (k, s) in t.samples.iter().enumerate() {
-        let p = t.points.get(k).copied().unwrap_or_default();
-        let sval = s.s.map_or(String::new(), |x| x.to_string());
-        let row = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            s.time_s,
-            s.distance_m,
-            s.speed_mps,
-            s.soc,
-            s.current_a,
-            s.fuel_gps,
-            u8::from(s.engine_on),
-            s.gear,
-            s.battery_w,
-            s.battery_loss_w,
-            sval,
-            s.lambda.map_or(String::new(), |x| x.to_string()),
-            p.u1,
-            p.u2,
-            rpm(p.engine_radps),
-            p.engine_torque_nm,
-            rpm(p.em_radps),
-            p.em_torque_nm,
-            rpm(p.isg_radps),
-            p.isg_torque_nm,
-            p.front_wheel_w,
-            p.rear_wheel_w,
-            p.friction_brake_w,
-        );
-        out.push_str(&row);
-    }
-    out
 }
 
 #[cfg(all(test, target_os = "linux"))]

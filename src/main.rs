@@ -9,8 +9,9 @@ use clap::{Parser, Subcommand};
 use emsbench::analysis::{self, SweepSettings};
 use emsbench::convex::socp::FuelModel;
 use emsbench::cycle::{self, DriveCycle};
-use emsbench::io::{trajectory_csv, write_atomic};
+use emsbench::io::write_atomic;
 use emsbench::model::Model;
+use emsbench::sim::trajectory_csv;
 use emsbench::sim::{self, SimOptions};
 use emsbench::solver::{self, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem};
 use emsbench::strategy::{self, StrategySettings};
@@ -444,7 +445,7 @@ fn sweep(a: &SweepArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(p) = &a.png {
-        emsbench::plot::sweep_chart(&r, p)
+        emsbench::analysis::sweep_chart(&r, p)
             .with_context(|| format!("cannot draw {}", p.display()))?;
     }
     Ok(())

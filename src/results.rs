@@ -17,10 +17,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::io::{trajectory_csv, write_atomic};
+use crate::io::write_atomic;
 use crate::model::Model;
 use crate::report::{self, Report, ReportError, ReportInput};
 use crate::run::{Case, RunOutput, RunSpec};
+use crate::sim::trajectory_csv;
 
 /// A results file could not be written.
 #[derive(Debug, thiserror::Error)]

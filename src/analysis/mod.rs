@@ -4,4 +4,4 @@
 pub mod fit;
 pub mod sweep;
 
-pub use sweep::{sweep, SweepError, SweepPoint, SweepResult, SweepSettings};
+pub use sweep::{sweep, sweep_chart, SweepError, SweepPoint, SweepResult, SweepSettings};

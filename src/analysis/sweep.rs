@@ -22,11 +22,14 @@
 //! 0.15: near the sustaining level, but far enough above SoC_min that an
 //! all-electric NEDC does not reach it).
 
+use std::path::Path;
+
 use serde::Serialize;
 
 use crate::cycle::DriveCycle;
 use crate::error::SimError;
 use crate::model::{CandidateTable, Model};
+use crate::plot::{line_chart, Chart, Mark, PlotError};
 use crate::sim::{simulate_tables, SimOptions};
 use crate::strategy::{Ecms, EcmsMode, EcmsSettings};
 
@@ -251,4 +254,45 @@ pub fn sweep(
         charging,
         points,
     })
+}
+
+/// The equivalence-factor sweep: the runs' (battery energy, fuel energy) points
+/// and the two fitted lines, each labelled with its factor.
+pub fn sweep_chart(r: &SweepResult, path: &Path) -> Result<(), PlotError> {
+    let mut c = Chart::new(
+        format!(
+            "Equivalence-factor sweep on {} (constant-s ECMS from SoC {:.2})",
+            r.cycle, r.soc_start
+        ),
+        "Battery energy used, ∫Voc·i dt [MJ] (> 0 discharged)",
+        "Fuel energy [MJ]",
+    );
+    let (bmin, bmax) = r
+        .points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.battery_mj), h.max(p.battery_mj))
+        });
+    c.add(
+        "runs with constant s",
+        r.points.iter().map(|p| (p.battery_mj, p.fuel_mj)).collect(),
+        Mark::Points,
+    );
+    let line = |l: &SweepLine, x0: f64, x1: f64| {
+        vec![
+            (x0, l.intercept_mj + l.slope * x0),
+            (x1, l.intercept_mj + l.slope * x1),
+        ]
+    };
+    c.add(
+        format!("charging runs: s_dis = {:.3}", r.s_dis),
+        line(&r.charging, bmin, 0.25 * bmax),
+        Mark::Line,
+    );
+    c.add(
+        format!("discharging runs: s_chg = {:.3}", r.s_chg),
+        line(&r.discharging, 0.25 * bmin, bmax),
+        Mark::Line,
+    );
+    line_chart(&c, path)
 }

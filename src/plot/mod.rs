@@ -10,8 +10,6 @@ use std::sync::Once;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
-use crate::analysis::SweepResult;
-
 mod bars;
 mod engine_map;
 
@@ -345,47 +343,6 @@ pub fn panels(
 /// Writes one x–y chart as a PNG (1000 × 650).
 pub fn line_chart(chart: &Chart, path: &Path) -> Result<(), PlotError> {
     render(path, (1000, 650), |root| draw_chart(root, chart))
-}
-
-/// The equivalence-factor sweep: the runs' (battery energy, fuel energy) points
-/// and the two fitted lines, each labelled with its factor.
-pub fn sweep_chart(r: &SweepResult, path: &Path) -> Result<(), PlotError> {
-    let mut c = Chart::new(
-        format!(
-            "Equivalence-factor sweep on {} (constant-s ECMS from SoC {:.2})",
-            r.cycle, r.soc_start
-        ),
-        "Battery energy used, ∫Voc·i dt [MJ] (> 0 discharged)",
-        "Fuel energy [MJ]",
-    );
-    let (bmin, bmax) = r
-        .points
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
-            (l.min(p.battery_mj), h.max(p.battery_mj))
-        });
-    c.add(
-        "runs with constant s",
-        r.points.iter().map(|p| (p.battery_mj, p.fuel_mj)).collect(),
-        Mark::Points,
-    );
-    let line = |l: &crate::analysis::sweep::SweepLine, x0: f64, x1: f64| {
-        vec![
-            (x0, l.intercept_mj + l.slope * x0),
-            (x1, l.intercept_mj + l.slope * x1),
-        ]
-    };
-    c.add(
-        format!("charging runs: s_dis = {:.3}", r.s_dis),
-        line(&r.charging, bmin, 0.25 * bmax),
-        Mark::Line,
-    );
-    c.add(
-        format!("discharging runs: s_chg = {:.3}", r.s_chg),
-        line(&r.discharging, 0.25 * bmin, bmax),
-        Mark::Line,
-    );
-    line_chart(&c, path)
 }
 
 #[cfg(test)]

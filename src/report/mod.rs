@@ -647,7 +647,10 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         let file = chart_path("sweep");
         image(&mut md, "equivalence-factor sweep", &file);
         let sw = sw.clone();
-        jobs.push((file, Box::new(move |p| plot::sweep_chart(&sw, p))));
+        jobs.push((
+            file,
+            Box::new(move |p| crate::analysis::sweep_chart(&sw, p)),
+        ));
     }
 
     // --- Engine and machines on the featured cycle.
