@@ -114,7 +114,7 @@ pub fn check_s_range(s_min: f64, s_max: f64, s_step: f64) -> Result<usize, Range
     Ok(count as usize)
 }
 
-/// Default memory a single solve may allocate [bytes]: 8 GiB, a third of this
+/// Default memory a single solve may allocate \[bytes\]: 8 GiB, a third of this
 /// project's 24 GB machines. `--max-memory` raises or lowers it.
 pub const DEFAULT_MAX_MEMORY_BYTES: u64 = 8 << 30;
 
@@ -128,9 +128,9 @@ pub const DEFAULT_MAX_MEMORY_BYTES: u64 = 8 << 30;
 pub struct MemoryError {
     /// What would be allocated.
     pub what: String,
-    /// Its estimated size [bytes].
+    /// Its estimated size \[bytes\].
     pub needed_bytes: u64,
-    /// The limit [bytes].
+    /// The limit \[bytes\].
     pub limit_bytes: u64,
     /// How to make it smaller.
     pub way_out: String,

@@ -248,7 +248,8 @@ struct ConvexArgs {
     settings: Option<PathBuf>,
     /// Per-step fuel model: the candidates' lower convex hull (exact), or a
     /// convex quadratic fitted to it.
-    #[arg(long, value_enum, default_value_t = FuelModel::Hull)]
+    #[arg(long, default_value = "hull", value_name = "hull|quadratic",
+          value_parser = |s: &str| s.parse::<FuelModel>())]
     fuel_model: FuelModel,
     /// Write the figures as JSON to FILE.
     #[arg(long, value_name = "FILE")]

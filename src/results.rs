@@ -57,9 +57,9 @@ pub struct RunMeta {
     pub started_utc: String,
     /// The command line, word by word.
     pub command: Vec<String>,
-    /// Wall time of the cases [s].
+    /// Wall time of the cases \[s\].
     pub cases_wall_s: f64,
-    /// Wall time until the results were written [s].
+    /// Wall time until the results were written \[s\].
     pub wall_s: f64,
     /// Whether the run was interrupted.
     pub interrupted: bool,

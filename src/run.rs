@@ -166,7 +166,7 @@ pub struct RunSpec {
     /// Run the convex cross-check on the DP's schedule on every cycle whose DP
     /// ends on the SoC target.
     pub convex: bool,
-    /// Largest allocation one DP solve may make [bytes].
+    /// Largest allocation one DP solve may make \[bytes\].
     pub max_memory_bytes: u64,
     /// The methods the strategy names refer to ([`Registry::builtin`], or with
     /// user strategies added).
@@ -183,13 +183,13 @@ pub struct ConvexRow {
     pub cycle: String,
     /// `solved`, `infeasible`, `numerical_error`, or `error: …`.
     pub status: String,
-    /// The DP's corrected fuel [g].
+    /// The DP's corrected fuel \[g\].
     pub dp_fuel_g: Option<f64>,
-    /// The convex solution's corrected fuel on the true model [g].
+    /// The convex solution's corrected fuel on the true model \[g\].
     pub fuel_corrected_g: Option<f64>,
     /// Its gap to the DP [%].
     pub gap_pct: Option<f64>,
-    /// The convex model's own optimum [g].
+    /// The convex model's own optimum \[g\].
     pub objective_g: Option<f64>,
     /// Largest relative slack of the loss cone at the solver's point.
     pub relaxation_gap: Option<f64>,
@@ -197,29 +197,29 @@ pub struct ConvexRow {
     pub polish_violation: Option<f64>,
     /// Largest SoC distance of the true-model run from the programme's path.
     pub soc_tracking_max: Option<f64>,
-    /// Largest error of a step's quadratic against its hull [g].
+    /// Largest error of a step's quadratic against its hull \[g\].
     pub fit_max_abs_g: Option<f64>,
-    /// Engine map's quadratic fits at the trip's speeds: largest error [W].
+    /// Engine map's quadratic fits at the trip's speeds: largest error \[W\].
     pub engine_fit_max_w: Option<f64>,
-    /// … their RMS error [W].
+    /// … their RMS error \[W\].
     pub engine_fit_rms_w: Option<f64>,
     /// … largest error relative to the map's scale.
     pub engine_fit_max_rel: Option<f64>,
-    /// Rear motor's fits: largest error [W].
+    /// Rear motor's fits: largest error \[W\].
     pub motor_fit_max_w: Option<f64>,
-    /// … RMS error [W].
+    /// … RMS error \[W\].
     pub motor_fit_rms_w: Option<f64>,
     /// … largest relative error.
     pub motor_fit_max_rel: Option<f64>,
-    /// ISG's fits: largest error [W].
+    /// ISG's fits: largest error \[W\].
     pub isg_fit_max_w: Option<f64>,
-    /// … RMS error [W].
+    /// … RMS error \[W\].
     pub isg_fit_rms_w: Option<f64>,
     /// … largest relative error.
     pub isg_fit_max_rel: Option<f64>,
     /// Interior-point iterations.
     pub iterations: Option<u32>,
-    /// Solve time [s].
+    /// Solve time \[s\].
     pub solve_s: Option<f64>,
 }
 
@@ -241,9 +241,9 @@ pub struct EstimatePoint {
     pub cycle: String,
     /// Estimate error [% of the true distance].
     pub error_pct: f64,
-    /// The estimate given to ecms-blended [km].
+    /// The estimate given to ecms-blended \[km\].
     pub estimate_km: f64,
-    /// Corrected fuel [g], if the run succeeded.
+    /// Corrected fuel \[g\], if the run succeeded.
     pub fuel_corrected_g: Option<f64>,
     /// Gap to the cycle's DP [%].
     pub gap_pct: Option<f64>,
@@ -335,23 +335,23 @@ pub struct Row {
     pub status: CaseStatus,
     /// The message of a failed case.
     pub message: Option<String>,
-    /// Distance [km].
+    /// Distance \[km\].
     pub distance_km: Option<f64>,
-    /// Fuel [g].
+    /// Fuel \[g\].
     pub fuel_g: Option<f64>,
     /// Fuel [L/100 km].
     pub fuel_l_per_100km: Option<f64>,
-    /// Corrected fuel [g].
+    /// Corrected fuel \[g\].
     pub fuel_corrected_g: Option<f64>,
     /// Final SoC.
     pub soc_final: Option<f64>,
     /// Gap of the corrected fuel to the DP [%]; `None` for the DP itself or when
     /// the cycle has no DP result.
     pub gap_pct: Option<f64>,
-    /// Gap of the corrected fuel to the DP [g] (meaningful where the DP burns
+    /// Gap of the corrected fuel to the DP \[g\] (meaningful where the DP burns
     /// little or no fuel and a percentage is not).
     pub gap_g: Option<f64>,
-    /// Battery losses [kJ].
+    /// Battery losses \[kJ\].
     pub battery_loss_kj: Option<f64>,
     /// Ah throughput.
     pub ah_throughput: Option<f64>,
@@ -363,7 +363,7 @@ pub struct Row {
     pub s_mean: Option<f64>,
     /// PMP: the optimal `s0`.
     pub s0: Option<f64>,
-    /// Wall time of the case [s].
+    /// Wall time of the case \[s\].
     pub runtime_s: f64,
 }
 

@@ -14,7 +14,7 @@ use crate::vehicle::{BatteryLimit, BatteryStep};
 /// speed profile).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TripInfo {
-    /// Estimated trip distance [m] (the thesis's `D_tot`).
+    /// Estimated trip distance \[m\] (the thesis's `D_tot`).
     pub estimated_distance_m: f64,
     /// SoC at the start.
     pub soc_init: f64,
@@ -27,15 +27,15 @@ pub struct TripInfo {
 pub struct StepContext<'a> {
     /// Step index.
     pub k: usize,
-    /// Time at the step's start [s].
+    /// Time at the step's start \[s\].
     pub time_s: f64,
-    /// Distance driven so far [m].
+    /// Distance driven so far \[m\].
     pub distance_m: f64,
     /// SoC at the step's start.
     pub soc: f64,
     /// Whether the engine ran in the previous step.
     pub engine_on: bool,
-    /// How long the engine has been running without a stop [s] (0 when off).
+    /// How long the engine has been running without a stop \[s\] (0 when off).
     pub engine_on_for_s: f64,
     /// The step's candidates (demand, gear and controls inside).
     pub table: &'a CandidateTable,
@@ -55,7 +55,7 @@ impl StepContext<'_> {
     }
 
     /// Fuel of candidate `i` over the step including the start fuel it would cost
-    /// from the current engine state [g].
+    /// from the current engine state \[g\].
     pub fn fuel_with_start_g(&self, i: usize) -> f64 {
         let start = self.table.engine_on[i] && !self.engine_on;
         self.table.fuel_g[i]
@@ -174,7 +174,7 @@ pub struct SimOptions {
     /// Equivalence factor of the final-SoC fuel correction, the same for every
     /// strategy (see [`corrected_fuel_g`]). Default [`S_CORRECTION`].
     pub s_correction: f64,
-    /// Overrides the cycle's estimated distance [m].
+    /// Overrides the cycle's estimated distance \[m\].
     pub estimated_distance_m: Option<f64>,
     /// Overrides the vehicle's initial SoC (the sweep starts mid-window).
     pub soc_init: Option<f64>,
@@ -194,15 +194,15 @@ impl Default for SimOptions {
 /// k (the last sample has no step: its step quantities are zero).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Sample {
-    /// Time [s].
+    /// Time \[s\].
     pub time_s: f64,
-    /// Distance driven [m].
+    /// Distance driven \[m\].
     pub distance_m: f64,
     /// Sample speed [m/s].
     pub speed_mps: f64,
     /// SoC at `t_k`.
     pub soc: f64,
-    /// Battery current over the step [A].
+    /// Battery current over the step \[A\].
     pub current_a: f64,
     /// Fuel rate over the step [g/s].
     pub fuel_gps: f64,
@@ -210,9 +210,9 @@ pub struct Sample {
     pub engine_on: bool,
     /// Gear, 1-based.
     pub gear: usize,
-    /// Battery terminal power [W].
+    /// Battery terminal power \[W\].
     pub battery_w: f64,
-    /// Battery internal loss [W].
+    /// Battery internal loss \[W\].
     pub battery_loss_w: f64,
     /// The strategy's equivalence factor, if any.
     pub s: Option<f64>,
@@ -242,15 +242,15 @@ pub struct Metrics {
     pub cycle: String,
     /// Strategy name.
     pub strategy: String,
-    /// Distance [km].
+    /// Distance \[km\].
     pub distance_km: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub duration_s: f64,
-    /// Fuel including start fuel [g].
+    /// Fuel including start fuel \[g\].
     pub fuel_g: f64,
     /// Fuel [L/100 km].
     pub fuel_l_per_100km: f64,
-    /// Fuel corrected for ending below the SoC target [g] (see [`corrected_fuel_g`]).
+    /// Fuel corrected for ending below the SoC target \[g\] (see [`corrected_fuel_g`]).
     pub fuel_corrected_g: f64,
     /// Equivalence factor used for the correction.
     pub s_correction: f64,
@@ -260,17 +260,17 @@ pub struct Metrics {
     pub soc_final: f64,
     /// The SoC target.
     pub soc_target: f64,
-    /// `∫ R·i² dt` [kJ].
+    /// `∫ R·i² dt` \[kJ\].
     pub battery_loss_kj: f64,
-    /// `∫ |i| dt / 3600` [Ah].
+    /// `∫ |i| dt / 3600` \[Ah\].
     pub ah_throughput: f64,
     /// Engine starts.
     pub engine_starts: usize,
     /// Share of the distance driven with the engine off.
     pub ev_share: f64,
-    /// Distance at which SoC first reached the target [km], if it did.
+    /// Distance at which SoC first reached the target \[km\], if it did.
     pub charge_depleting_km: Option<f64>,
-    /// Wall time of the simulation [s].
+    /// Wall time of the simulation \[s\].
     pub runtime_s: f64,
 }
 

@@ -67,28 +67,28 @@ impl Default for SweepSettings {
 pub struct SweepPoint {
     /// The equivalence factor.
     pub s: f64,
-    /// Chemical battery energy used [MJ] (> 0 discharged).
+    /// Chemical battery energy used \[MJ\] (> 0 discharged).
     pub battery_mj: f64,
-    /// Fuel energy [MJ].
+    /// Fuel energy \[MJ\].
     pub fuel_mj: f64,
-    /// Fuel [g].
+    /// Fuel \[g\].
     pub fuel_g: f64,
     /// SoC at the end.
     pub soc_final: f64,
 }
 
-/// A fitted line `E_f = intercept + slope·E_b` [MJ].
+/// A fitted line `E_f = intercept + slope·E_b` \[MJ\].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SweepLine {
-    /// Intercept [MJ].
+    /// Intercept \[MJ\].
     pub intercept_mj: f64,
     /// Slope (−s).
     pub slope: f64,
     /// Distinct points fitted.
     pub points: usize,
-    /// RMS residual [MJ].
+    /// RMS residual \[MJ\].
     pub rms_mj: f64,
-    /// Largest residual [MJ].
+    /// Largest residual \[MJ\].
     pub max_mj: f64,
 }
 

@@ -42,7 +42,7 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> HistoryError {
 pub struct BenchResult {
     /// Criterion's full id (`group/function/value`).
     pub benchmark: String,
-    /// Median time per iteration [s].
+    /// Median time per iteration \[s\].
     pub median_s: f64,
     /// Elements per second at the median (evaluations, steps, cases …), if the
     /// benchmark declares a throughput.
@@ -179,7 +179,7 @@ pub struct HistoryRow {
     pub mode: String,
     /// Benchmark id.
     pub benchmark: String,
-    /// Median time per iteration [s].
+    /// Median time per iteration \[s\].
     pub median_s: f64,
     /// Elements per second at the median.
     pub throughput_per_s: Option<f64>,
@@ -214,9 +214,9 @@ pub struct Regression {
     pub benchmark: String,
     /// The previous run (date and commit).
     pub previous_run: String,
-    /// Previous median [s].
+    /// Previous median \[s\].
     pub previous_s: f64,
-    /// This run's median [s].
+    /// This run's median \[s\].
     pub current_s: f64,
 }
 

@@ -44,7 +44,7 @@ pub struct ScalingPoint {
     pub threads: usize,
     /// Evaluations of one solve.
     pub evaluations: u64,
-    /// Median wall time of one solve [s].
+    /// Median wall time of one solve \[s\].
     pub time_s: f64,
     /// Evaluations per second.
     pub evaluations_per_s: f64,
@@ -180,7 +180,7 @@ pub struct ThreadScaling {
     pub soc_points: usize,
     /// Evaluations of one solve.
     pub evaluations: u64,
-    /// Median wall time [s]: one thread, all threads, the independent solves.
+    /// Median wall time \[s\]: one thread, all threads, the independent solves.
     pub time_s: [f64; 3],
     /// Median over rounds of (time / one thread's time of the same round): all
     /// threads, the independent solves.

@@ -31,15 +31,15 @@ const CURVATURE_NOISE: f64 = 1e-9;
 pub struct QuadFit {
     /// `[c0, c1, c2]`, `c2 ≥ 0`.
     pub coefficients: [f64; 3],
-    /// Lower end of the fitted range [W].
+    /// Lower end of the fitted range \[W\].
     pub x_min: f64,
-    /// Upper end of the fitted range [W].
+    /// Upper end of the fitted range \[W\].
     pub x_max: f64,
-    /// RMS error against the map samples [W].
+    /// RMS error against the map samples \[W\].
     pub rms_w: f64,
-    /// Largest error against the map samples [W].
+    /// Largest error against the map samples \[W\].
     pub max_abs_w: f64,
-    /// Largest magnitude of the samples [W] (the scale of relative errors).
+    /// Largest magnitude of the samples \[W\] (the scale of relative errors).
     pub y_max_abs: f64,
     /// Whether the quadratic term had to be dropped to keep the fit convex.
     pub convexified: bool,
@@ -141,9 +141,9 @@ pub struct FitErrors {
     pub fits: usize,
     /// Fits that had to drop their quadratic term.
     pub convexified: usize,
-    /// RMS over the fits of each fit's RMS error [W].
+    /// RMS over the fits of each fit's RMS error \[W\].
     pub rms_w: f64,
-    /// Largest error of any fit [W].
+    /// Largest error of any fit \[W\].
     pub max_abs_w: f64,
     /// Largest error of any fit relative to the largest magnitude of its map
     /// samples.

@@ -106,16 +106,16 @@ pub struct CrossCheck {
     pub schedule: String,
     /// The per-step fuel model (`hull` or `quadratic`).
     pub fuel_model: FuelModel,
-    /// Fuel of the solution on the true model (forward simulation) [g].
+    /// Fuel of the solution on the true model (forward simulation) \[g\].
     pub fuel_g: f64,
-    /// Its fuel corrected for the final SoC [g].
+    /// Its fuel corrected for the final SoC \[g\].
     pub fuel_corrected_g: f64,
     /// Final SoC on the true model.
     pub soc_final: f64,
-    /// The convex model's fuel, start fuel of the schedule included [g].
+    /// The convex model's fuel, start fuel of the schedule included \[g\].
     pub objective_g: f64,
     /// The schedule's own fuel (its source's run, corrected for the final SoC;
-    /// the DP's fuel for the DP) [g].
+    /// the DP's fuel for the DP) \[g\].
     pub schedule_fuel_g: f64,
     /// Largest slack of the loss cone at the solver's point, relative to the
     /// step's loss.
@@ -126,15 +126,15 @@ pub struct CrossCheck {
     pub polish_violation: f64,
     /// Largest SoC distance of the true-model run from the programme's path.
     pub soc_tracking_max: f64,
-    /// Largest error of a step's quadratic against its hull's vertices [g].
+    /// Largest error of a step's quadratic against its hull's vertices \[g\].
     pub fit_max_abs_g: f64,
-    /// RMS over steps of those fits' RMS error [g].
+    /// RMS over steps of those fits' RMS error \[g\].
     pub fit_rms_g: f64,
     /// The component maps' quadratic fits at the schedule's speeds.
     pub component_fits: ComponentFits,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// Solve time [s].
+    /// Solve time \[s\].
     pub solve_s: f64,
 }
 
@@ -147,9 +147,9 @@ pub struct Schedule {
     pub engine_on: Vec<bool>,
     /// SoC per sample 0..=N.
     pub soc: Vec<f64>,
-    /// Terminal power per step [W].
+    /// Terminal power per step \[W\].
     pub power_w: Vec<f64>,
-    /// The source's fuel corrected for the final SoC [g] (for the DP, its fuel:
+    /// The source's fuel corrected for the final SoC \[g\] (for the DP, its fuel:
     /// it ends on the target).
     pub fuel_g: f64,
 }

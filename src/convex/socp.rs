@@ -55,7 +55,7 @@ const KW: f64 = 1e3;
 const FINAL_CHARGE_VALUE_G_PER_KJ: f64 = 1e-3;
 
 /// The form of the per-step fuel model (see the module's documentation).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FuelModel {
     /// The candidates' lower convex hull, piecewise linear (exact).
@@ -66,6 +66,9 @@ pub enum FuelModel {
 }
 
 impl FuelModel {
+    /// Every model, in the order the command line lists them.
+    pub const ALL: [FuelModel; 2] = [FuelModel::Hull, FuelModel::Quadratic];
+
     /// The name as written in JSON and on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -75,15 +78,26 @@ impl FuelModel {
     }
 }
 
+impl std::str::FromStr for FuelModel {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        FuelModel::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| format!("`{s}` is not a fuel model; use hull or quadratic"))
+    }
+}
+
 /// The convex trade-off of one step.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StepModel {
-    /// The hull's vertices (terminal power [W], fuel over the step [g]), in
+    /// The hull's vertices (terminal power \[W\], fuel over the step \[g\]), in
     /// ascending power.
     pub hull: Vec<(f64, f64)>,
-    /// A convex quadratic fitted to the vertices (fuel [g] against power [W]).
+    /// A convex quadratic fitted to the vertices (fuel \[g\] against power \[W\]).
     pub fuel: QuadFit,
-    /// Largest error of the quadratic against the hull's vertices [g].
+    /// Largest error of the quadratic against the hull's vertices \[g\].
     pub hull_max_abs_g: f64,
 }
 
@@ -183,11 +197,11 @@ pub struct ConvexSolution {
     pub solver_status: String,
     /// The fuel model the programme used.
     pub fuel_model: FuelModel,
-    /// The convex model's fuel at the solution, start fuel excluded [g].
+    /// The convex model's fuel at the solution, start fuel excluded \[g\].
     pub objective_g: f64,
-    /// Terminal power per step [W].
+    /// Terminal power per step \[W\].
     pub power_w: Vec<f64>,
-    /// Chemical power per step [W], polished: the loss equality's root for the
+    /// Chemical power per step \[W\], polished: the loss equality's root for the
     /// solver's terminal power (see `relaxation_gap`).
     pub chemical_w: Vec<f64>,
     /// SoC at every sample 0..=N of the linearised dynamics, with the polished
@@ -206,12 +220,12 @@ pub struct ConvexSolution {
     pub polish_violation: f64,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// Solve time [s].
+    /// Solve time \[s\].
     pub solve_s: f64,
 }
 
 /// Steps whose battery loss is below this are left out of `relaxation_gap`
-/// (a relative slack of a vanishing loss says nothing) [W].
+/// (a relative slack of a vanishing loss says nothing) \[W\].
 pub const LOSS_FLOOR_W: f64 = 1.0;
 
 /// clarabel's tolerances (gap and feasibility), far below the fuel's digits.

@@ -173,7 +173,7 @@ pub struct TripSpec {
     pub name: &'static str,
     /// Standard cycles in driving order.
     pub parts: &'static [&'static str],
-    /// The trip-length estimate given to causal strategies [km]. As in the thesis,
+    /// The trip-length estimate given to causal strategies \[km\]. As in the thesis,
     /// the estimate falls a little short of the true distance.
     pub estimate_km: f64,
     /// What the trip stands for.

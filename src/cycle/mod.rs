@@ -35,7 +35,7 @@ pub struct DriveCycle {
 /// Kinematics of one step `[t_k, t_{k+1}]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepKinematics {
-    /// Step length [s].
+    /// Step length \[s\].
     pub dt_s: f64,
     /// Mean speed over the step [m/s].
     pub speed_mps: f64,
@@ -132,7 +132,7 @@ impl DriveCycle {
         &self.name
     }
 
-    /// Sample times, strictly increasing [s].
+    /// Sample times, strictly increasing \[s\].
     pub fn time_s(&self) -> &[f64] {
         &self.time_s
     }
@@ -147,7 +147,7 @@ impl DriveCycle {
         &self.grade
     }
 
-    /// The trip's estimated distance given to causal strategies [m]. For a single
+    /// The trip's estimated distance given to causal strategies \[m\]. For a single
     /// cycle it is the true distance; the thesis-like trips carry the thesis's
     /// (under)estimate.
     pub fn estimated_distance_m(&self) -> f64 {
@@ -171,12 +171,12 @@ impl DriveCycle {
         }
     }
 
-    /// Duration `t_N − t_0` [s].
+    /// Duration `t_N − t_0` \[s\].
     pub fn duration_s(&self) -> f64 {
         self.time_s[self.steps()] - self.time_s[0]
     }
 
-    /// Distance `Σ v·dt` [m].
+    /// Distance `Σ v·dt` \[m\].
     pub fn distance_m(&self) -> f64 {
         (0..self.steps())
             .map(|k| self.step(k))

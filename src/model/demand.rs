@@ -8,7 +8,7 @@ use crate::vehicle::Chassis;
 /// What the wheels ask for over one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Demand {
-    /// Step length [s].
+    /// Step length \[s\].
     pub dt_s: f64,
     /// Mean speed [m/s].
     pub speed_mps: f64,
@@ -16,21 +16,21 @@ pub struct Demand {
     pub accel_mps2: f64,
     /// Grade, rise over run.
     pub grade: f64,
-    /// Inertial force `m·e_rot·a` [N].
+    /// Inertial force `m·e_rot·a` \[N\].
     pub inertia_n: f64,
-    /// Aerodynamic drag [N].
+    /// Aerodynamic drag \[N\].
     pub aero_n: f64,
-    /// Rolling resistance [N].
+    /// Rolling resistance \[N\].
     pub rolling_n: f64,
-    /// Grade force `m·g·sin θ` [N].
+    /// Grade force `m·g·sin θ` \[N\].
     pub grade_n: f64,
-    /// Total tractive force [N] (> 0 traction, < 0 braking).
+    /// Total tractive force \[N\] (> 0 traction, < 0 braking).
     pub force_n: f64,
-    /// Wheel torque [Nm].
+    /// Wheel torque \[Nm\].
     pub wheel_torque_nm: f64,
     /// Wheel speed [rad/s].
     pub wheel_radps: f64,
-    /// Wheel power `F·v` [W].
+    /// Wheel power `F·v` \[W\].
     pub wheel_power_w: f64,
 }
 

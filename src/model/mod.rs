@@ -64,45 +64,45 @@ pub struct OperatingPoint {
     pub u2: f64,
     /// Engine speed [rad/s] (0 when off).
     pub engine_radps: f64,
-    /// Engine brake torque [Nm].
+    /// Engine brake torque \[Nm\].
     pub engine_torque_nm: f64,
     /// Fuel rate [g/s].
     pub fuel_gps: f64,
-    /// Fuel power `ṁ·Q_lhv` [W].
+    /// Fuel power `ṁ·Q_lhv` \[W\].
     pub fuel_w: f64,
-    /// Clutch slip loss [W].
+    /// Clutch slip loss \[W\].
     pub clutch_loss_w: f64,
-    /// Gearbox and final-drive loss [W].
+    /// Gearbox and final-drive loss \[W\].
     pub driveline_loss_w: f64,
-    /// Power at the front wheels [W].
+    /// Power at the front wheels \[W\].
     pub front_wheel_w: f64,
     /// ISG speed [rad/s].
     pub isg_radps: f64,
-    /// ISG shaft torque [Nm] (> 0 assists).
+    /// ISG shaft torque \[Nm\] (> 0 assists).
     pub isg_torque_nm: f64,
-    /// ISG electrical power [W].
+    /// ISG electrical power \[W\].
     pub isg_el_w: f64,
-    /// ISG loss [W].
+    /// ISG loss \[W\].
     pub isg_loss_w: f64,
-    /// Belt loss [W].
+    /// Belt loss \[W\].
     pub belt_loss_w: f64,
     /// Motor speed [rad/s].
     pub em_radps: f64,
-    /// Motor torque [Nm] (> 0 drives).
+    /// Motor torque \[Nm\] (> 0 drives).
     pub em_torque_nm: f64,
-    /// Motor electrical power [W].
+    /// Motor electrical power \[W\].
     pub em_el_w: f64,
-    /// Motor loss [W].
+    /// Motor loss \[W\].
     pub em_loss_w: f64,
-    /// Motor-gear loss [W].
+    /// Motor-gear loss \[W\].
     pub em_gear_loss_w: f64,
-    /// Power at the rear wheels [W].
+    /// Power at the rear wheels \[W\].
     pub rear_wheel_w: f64,
-    /// Power dissipated by the friction brakes [W] (≥ 0).
+    /// Power dissipated by the friction brakes \[W\] (≥ 0).
     pub friction_brake_w: f64,
-    /// Auxiliary load [W].
+    /// Auxiliary load \[W\].
     pub aux_w: f64,
-    /// Battery terminal power [W] (> 0 discharges).
+    /// Battery terminal power \[W\] (> 0 discharges).
     pub battery_w: f64,
 }
 
@@ -162,9 +162,9 @@ pub struct PreparedStep {
 pub struct CandidateTable {
     /// The step's control-independent data.
     pub step: PreparedStep,
-    /// Fuel over the step [g] (without start fuel, which depends on the state).
+    /// Fuel over the step \[g\] (without start fuel, which depends on the state).
     pub fuel_g: Vec<f64>,
-    /// Battery terminal power [W].
+    /// Battery terminal power \[W\].
     pub power_w: Vec<f64>,
     /// Engine running.
     pub engine_on: Vec<bool>,
@@ -198,7 +198,7 @@ impl CandidateTable {
         self.controls.is_empty()
     }
 
-    /// Step length [s].
+    /// Step length \[s\].
     pub fn dt_s(&self) -> f64 {
         self.step.demand.dt_s
     }
@@ -360,7 +360,7 @@ impl Model {
     }
 
     /// The gear of the shared shift schedule (0-based) for wheel speed `w` [rad/s]
-    /// and wheel power `p` [W]: the highest gear whose engine speed reaches the
+    /// and wheel power `p` \[W\]: the highest gear whose engine speed reaches the
     /// load-dependent shift speed, then down while the engine alone could not give
     /// the wheel torque and the lower gear does not over-speed it.
     pub fn gear(&self, wheel_radps: f64, wheel_torque_nm: f64) -> usize {
@@ -628,7 +628,7 @@ impl Model {
         self.fill_candidates(table, k, cycle.time_s()[k])
     }
 
-    /// Largest wheel power the powertrain can give in a step [W]: engine at full
+    /// Largest wheel power the powertrain can give in a step \[W\]: engine at full
     /// load with full ISG assist plus the motor at its limit (for the shortfall of
     /// a step that cannot be followed).
     pub fn available_wheel_w(&self, step: &PreparedStep) -> f64 {
@@ -664,7 +664,7 @@ impl Model {
         self.tables_within(cycle, crate::limits::DEFAULT_MAX_MEMORY_BYTES)
     }
 
-    /// [`Model::tables`] with a memory limit [bytes]. The first
+    /// [`Model::tables`] with a memory limit \[bytes\]. The first
     /// [`TABLE_PROBE_STEPS`] steps are built and measured; the largest of them,
     /// times the cycle's steps, is the estimate, refused above the limit before
     /// the rest is built.

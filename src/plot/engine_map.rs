@@ -10,9 +10,9 @@ use crate::vehicle::{Engine, RPM};
 /// Brake efficiency `T·ω / (ṁ·Q_lhv)` of the engine on a regular grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EfficiencyGrid {
-    /// Speeds [rpm].
+    /// Speeds \[rpm\].
     pub speed_rpm: Vec<f64>,
-    /// Torques [Nm].
+    /// Torques \[Nm\].
     pub torque_nm: Vec<f64>,
     /// Efficiency, row-major by speed; NaN above the full-load curve.
     pub eta: Vec<f64>,

@@ -30,7 +30,7 @@ pub struct ReportInput<'a> {
     pub run_id: &'a str,
     /// The command line.
     pub command: &'a str,
-    /// Wall time of the cases [s].
+    /// Wall time of the cases \[s\].
     pub wall_s: f64,
     /// Whether the run was interrupted.
     pub interrupted: bool,

@@ -234,7 +234,7 @@ fn cumulative(t: &Trajectory, rate: impl Fn(usize, f64) -> f64) -> Vec<(f64, f64
     out
 }
 
-/// Cumulative fuel including start fuel [g] at every sample, against distance [km].
+/// Cumulative fuel including start fuel \[g\] at every sample, against distance \[km\].
 pub fn cumulative_fuel(t: &Trajectory, start_fuel_g: f64) -> Vec<(f64, f64)> {
     cumulative(t, |k, dt| {
         let start = if t.starts.get(k).copied().unwrap_or(false) {
@@ -246,7 +246,7 @@ pub fn cumulative_fuel(t: &Trajectory, start_fuel_g: f64) -> Vec<(f64, f64)> {
     })
 }
 
-/// Accumulated battery losses `∫ R·i² dt` [kJ] against distance [km] (thesis eq. 6.7).
+/// Accumulated battery losses `∫ R·i² dt` \[kJ\] against distance \[km\] (thesis eq. 6.7).
 pub fn cumulative_loss(t: &Trajectory) -> Vec<(f64, f64)> {
     cumulative(t, |k, dt| t.battery[k].loss_w * dt / 1e3)
 }

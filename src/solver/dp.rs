@@ -71,11 +71,13 @@ pub struct DpSettings {
     pub soc_step: f64,
     /// Carry the engine on/off state (start fuel in the recursion).
     pub engine_state: bool,
-    /// Skip dominated candidates where that is exact (see [`non_increasing`]).
+    /// Skip dominated candidates where that is exact: at a stage whose
+    /// cost-to-go never rises with SoC, a candidate with more battery power and
+    /// no less fuel than another cannot be strictly better (checked per stage).
     pub prune: bool,
     /// Use the AVX-512 build of the inner loop where the CPU has it (same bits).
     pub simd: bool,
-    /// Largest allocation the solve may make [bytes]; a larger one is refused
+    /// Largest allocation the solve may make \[bytes\]; a larger one is refused
     /// before it is made ([`memory_estimate`]).
     pub max_memory_bytes: u64,
 }
@@ -131,7 +133,7 @@ pub enum DpStatus {
     Infeasible {
         /// The step where it fails.
         step: usize,
-        /// Its start time [s].
+        /// Its start time \[s\].
         time_s: f64,
         /// Why.
         reason: String,
@@ -151,9 +153,9 @@ pub struct DpSolution {
     pub engine_states: usize,
     /// `Σ_k soc_points × engine_states × candidates_k`.
     pub evaluations: u64,
-    /// Wall time of the backward recursion [s].
+    /// Wall time of the backward recursion \[s\].
     pub backward_s: f64,
-    /// Wall time of the forward pass [s].
+    /// Wall time of the forward pass \[s\].
     pub forward_s: f64,
     /// Bytes stored per state and stage (the cost-to-go in `f32`).
     pub state_bytes: usize,
@@ -161,7 +163,7 @@ pub struct DpSolution {
     pub pruned_stages: usize,
     /// Whether the AVX-512 kernel ran (else the portable loop; the same bits).
     pub simd: bool,
-    /// Cost-to-go at the initial state [g] (grid estimate; the forward fuel is the
+    /// Cost-to-go at the initial state \[g\] (grid estimate; the forward fuel is the
     /// reported one).
     pub cost_to_go_g: f64,
     /// Chosen candidate per step, as its index in the original candidate list
@@ -176,7 +178,7 @@ pub struct DpSolution {
     pub lambda: Vec<Option<f64>>,
     /// The co-state as an ECMS equivalence factor `s = −λ·Q_lhv / (3600·Q·Voc)`.
     pub s: Vec<Option<f64>>,
-    /// Fuel of the forward path including start fuel [g].
+    /// Fuel of the forward path including start fuel \[g\].
     pub fuel_g: f64,
 }
 
@@ -1134,15 +1136,15 @@ fn max_reachable_final_soc(p: &Problem) -> Option<f64> {
 /// for an imported problem too): the path is replayed with the battery step.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PathMetrics {
-    /// Distance [km].
+    /// Distance \[km\].
     pub distance_km: f64,
-    /// Fuel including start fuel [g].
+    /// Fuel including start fuel \[g\].
     pub fuel_g: f64,
     /// Final SoC.
     pub soc_final: f64,
-    /// `∫ R·i² dt` [kJ].
+    /// `∫ R·i² dt` \[kJ\].
     pub battery_loss_kj: f64,
-    /// `∫ |i| dt / 3600` [Ah].
+    /// `∫ |i| dt / 3600` \[Ah\].
     pub ah_throughput: f64,
     /// Engine starts.
     pub engine_starts: usize,

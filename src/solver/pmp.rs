@@ -178,7 +178,7 @@ pub struct PmpSolution {
     pub history: Vec<(f64, f64)>,
     /// The run at the returned `s0` (trajectory and metrics, strategy `pmp`).
     pub run: SimResult,
-    /// Wall time of the shooting [s].
+    /// Wall time of the shooting \[s\].
     pub solve_s: f64,
 }
 

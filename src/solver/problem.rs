@@ -35,19 +35,19 @@ pub struct SocSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BatterySpec {
-    /// Capacity [Ah].
+    /// Capacity \[Ah\].
     pub capacity_ah: f64,
     /// SoC breakpoints of the tables.
     pub soc_breakpoints: Vec<f64>,
-    /// Open-circuit voltage [V].
+    /// Open-circuit voltage \[V\].
     pub voc_v: Vec<f64>,
-    /// Resistance when discharging [Ω].
+    /// Resistance when discharging \[Ω\].
     pub r_discharge_ohm: Vec<f64>,
-    /// Resistance when charging [Ω].
+    /// Resistance when charging \[Ω\].
     pub r_charge_ohm: Vec<f64>,
-    /// Discharge current limit [A].
+    /// Discharge current limit \[A\].
     pub current_max_discharge_a: f64,
-    /// Charge current limit [A].
+    /// Charge current limit \[A\].
     pub current_max_charge_a: f64,
 }
 
@@ -55,15 +55,15 @@ pub struct BatterySpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemStep {
-    /// Start time [s].
+    /// Start time \[s\].
     pub t_s: f64,
-    /// Step length [s].
+    /// Step length \[s\].
     pub dt_s: f64,
-    /// Distance covered over the step [m].
+    /// Distance covered over the step \[m\].
     pub distance_m: f64,
-    /// Fuel over the step per candidate [g] (start fuel not included).
+    /// Fuel over the step per candidate \[g\] (start fuel not included).
     pub fuel_g: Vec<f64>,
-    /// Battery terminal power per candidate [W] (> 0 discharges).
+    /// Battery terminal power per candidate \[W\] (> 0 discharges).
     pub power_w: Vec<f64>,
     /// Engine flag per candidate.
     pub engine_on: Vec<bool>,
@@ -81,7 +81,7 @@ pub struct ProblemFile {
     pub soc: SocSpec,
     /// Battery.
     pub battery: BatterySpec,
-    /// Fuel per engine start [g].
+    /// Fuel per engine start \[g\].
     pub engine_start_fuel_g: f64,
     /// Lower heating value [J/g], to convert the co-state to an equivalence factor.
     pub fuel_lhv_j_per_g: f64,
@@ -100,7 +100,7 @@ pub struct Problem {
     pub soc: SocSpec,
     /// The battery (the same type, and so the same step, as the model's).
     pub battery: Battery,
-    /// Fuel per engine start [g].
+    /// Fuel per engine start \[g\].
     pub engine_start_fuel_g: f64,
     /// Lower heating value [J/g].
     pub fuel_lhv_j_per_g: f64,
@@ -116,15 +116,15 @@ pub struct Problem {
 /// one contiguous run (feasibility is monotone in `P`).
 #[derive(Debug, Clone)]
 pub struct SolverStep {
-    /// Start time [s].
+    /// Start time \[s\].
     pub t_s: f64,
-    /// Step length [s].
+    /// Step length \[s\].
     pub dt_s: f64,
-    /// Distance over the step [m].
+    /// Distance over the step \[m\].
     pub distance_m: f64,
-    /// Fuel per candidate [g].
+    /// Fuel per candidate \[g\].
     pub fuel_g: Vec<f64>,
-    /// Terminal power per candidate [W].
+    /// Terminal power per candidate \[W\].
     pub power_w: Vec<f64>,
     /// Candidates `0..n_off` have the engine off, the rest on.
     pub n_off: usize,
@@ -143,9 +143,9 @@ pub struct SolverStep {
 /// `0..n_off`, each block split at its first `P ≥ 0`.
 #[derive(Debug, Clone, Default)]
 pub struct Block {
-    /// Fuel over the step [g].
+    /// Fuel over the step \[g\].
     pub fuel_g: Vec<f64>,
-    /// Terminal power [W], ascending within each block.
+    /// Terminal power \[W\], ascending within each block.
     pub power_w: Vec<f64>,
     /// End of the engine-off block.
     pub n_off: usize,

@@ -73,12 +73,12 @@ pub struct EcmsSettings {
     pub s_max: f64,
     /// Perceived start penalty at standstill [kW of fuel power over the step].
     pub start_penalty_low_kw: f64,
-    /// Perceived start penalty at and above `start_penalty_speed_kmh` [kW].
+    /// Perceived start penalty at and above `start_penalty_speed_kmh` \[kW\].
     pub start_penalty_high_kw: f64,
     /// Speed at which the penalty has fallen to its high-speed value [km/h]; linear
     /// in between.
     pub start_penalty_speed_kmh: f64,
-    /// Minimum engine on-time [s] (thesis: 4).
+    /// Minimum engine on-time \[s\] (thesis: 4).
     pub min_on_time_s: f64,
     /// Adaptive ECMS: initial `s` (the sweep's `s_chg`).
     pub aecms_s_init: f64,
@@ -181,17 +181,17 @@ pub fn blended_reference(trip: &TripInfo, distance_m: f64) -> f64 {
 /// What restricts a step's choice beyond the battery limits.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Restriction {
-    /// Perceived start penalty [g], added when the candidate starts the engine.
+    /// Perceived start penalty \[g\], added when the candidate starts the engine.
     pub start_penalty_g: f64,
     /// Only engine-on candidates (minimum on-time).
     pub engine_required: bool,
-    /// Added to every engine-on candidate [g]: the value of the engine state
+    /// Added to every engine-on candidate \[g\]: the value of the engine state
     /// (PMP's engine-state co-state, ≤ 0 when running on pays off later).
     pub engine_on_bias_g: f64,
 }
 
 /// The battery-feasible candidate minimising the equivalent fuel
-/// `m_fuel + m_start + [start]·penalty + s·P_chem·Δt/Q_lhv` [g]; ties broken by less
+/// `m_fuel + m_start + [start]·penalty + s·P_chem·Δt/Q_lhv` \[g\]; ties broken by less
 /// chemical power, then by index. `None` when no candidate is battery-feasible.
 /// When `engine_required` leaves nothing feasible, any engine state is allowed.
 ///

@@ -22,7 +22,7 @@ use crate::sim::{least_fuel_feasible, StepContext, Strategy, TripInfo};
 pub struct RuleCdcsSettings {
     /// Above this speed the engine drives, whatever the SoC [km/h] (thesis: 100).
     pub ev_max_speed_kmh: f64,
-    /// Minimum engine on-time [s] (thesis: 4).
+    /// Minimum engine on-time \[s\] (thesis: 4).
     pub min_on_time_s: f64,
     /// Width of the sustaining band above the target SoC.
     pub cs_band: f64,
@@ -30,7 +30,7 @@ pub struct RuleCdcsSettings {
     pub cs_charge_level: f64,
     /// Electric drive allowed while sustaining below this speed [km/h].
     pub cs_ev_max_speed_kmh: f64,
-    /// … and below this wheel power [kW].
+    /// … and below this wheel power \[kW\].
     pub cs_ev_max_power_kw: f64,
     /// Below this SoC the ISG charges at `critical_charge_level`, at rest too. The
     /// thesis's controller charged below 10 %; our window ends at 10 %, so the

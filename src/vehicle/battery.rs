@@ -12,9 +12,9 @@ use super::table::Table1;
 pub enum BatteryLimit {
     /// `Voc² < 4·R·P`: the battery cannot deliver that power at all.
     PowerBeyondCapability,
-    /// Discharge current above its limit [A].
+    /// Discharge current above its limit \[A\].
     DischargeCurrent(f64),
-    /// Charge current above its limit [A] (magnitude).
+    /// Charge current above its limit \[A\] (magnitude).
     ChargeCurrent(f64),
     /// The next SoC would fall below the window.
     BelowSocMin(f64),
@@ -39,40 +39,40 @@ impl std::fmt::Display for BatteryLimit {
 /// Result of an allowed battery step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryStep {
-    /// Current, > 0 discharging [A].
+    /// Current, > 0 discharging \[A\].
     pub current_a: f64,
     /// SoC at the end of the step.
     pub soc_next: f64,
-    /// Open-circuit voltage at the step's start [V].
+    /// Open-circuit voltage at the step's start \[V\].
     pub voc_v: f64,
-    /// Internal resistance used [Ω].
+    /// Internal resistance used \[Ω\].
     pub r_ohm: f64,
-    /// Internal loss `R·i²` [W].
+    /// Internal loss `R·i²` \[W\].
     pub loss_w: f64,
-    /// Chemical power `Voc·i = P + R·i²` [W].
+    /// Chemical power `Voc·i = P + R·i²` \[W\].
     pub chemical_w: f64,
 }
 
 /// Battery parameters in SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Battery {
-    /// Capacity [Ah].
+    /// Capacity \[Ah\].
     pub capacity_ah: f64,
-    /// `Voc(SoC)` [V].
+    /// `Voc(SoC)` \[V\].
     pub voc: Table1,
-    /// `R(SoC)` when discharging [Ω].
+    /// `R(SoC)` when discharging \[Ω\].
     pub r_discharge: Table1,
-    /// `R(SoC)` when charging [Ω].
+    /// `R(SoC)` when charging \[Ω\].
     pub r_charge: Table1,
-    /// Discharge current limit [A].
+    /// Discharge current limit \[A\].
     pub current_max_discharge_a: f64,
-    /// Charge current limit (magnitude) [A].
+    /// Charge current limit (magnitude) \[A\].
     pub current_max_charge_a: f64,
     /// SoC window, lower end.
     pub soc_min: f64,
     /// SoC window, upper end.
     pub soc_max: f64,
-    /// Auxiliary load on the terminals [W].
+    /// Auxiliary load on the terminals \[W\].
     pub aux_power_w: f64,
 }
 
@@ -182,7 +182,7 @@ impl Battery {
         (current_a, soc_next, allowed)
     }
 
-    /// Energy the battery can hold between two SoCs at open-circuit voltage [J].
+    /// Energy the battery can hold between two SoCs at open-circuit voltage \[J\].
     pub fn energy_between_j(&self, soc_lo: f64, soc_hi: f64) -> f64 {
         // Voc is piecewise linear, so a fine midpoint sum is exact enough (1e-8 relative).
         let n = 1000;

@@ -64,9 +64,9 @@ pub struct ChassisConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MapConfig {
-    /// Speed axis [rpm], strictly increasing.
+    /// Speed axis \[rpm\], strictly increasing.
     pub speed_rpm: Vec<f64>,
-    /// Torque axis [Nm], strictly increasing.
+    /// Torque axis \[Nm\], strictly increasing.
     pub torque_nm: Vec<f64>,
     /// One row per speed, one value per torque.
     pub values: Vec<Vec<f64>>,
@@ -127,7 +127,7 @@ pub struct MachineConfig {
     pub loss_kw_w_s3_per_rad3: f64,
     pub map_speed_step_rpm: f64,
     pub map_torque_step_nm: f64,
-    /// Measured loss [W] over speed × torque (motoring > 0, generating < 0 torque);
+    /// Measured loss \[W\] over speed × torque (motoring > 0, generating < 0 torque);
     /// overrides the loss model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loss_map: Option<MapConfig>,

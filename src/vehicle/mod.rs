@@ -35,7 +35,7 @@ pub struct Engine {
     pub full_load: Table1,
     /// Fuel rate over speed × torque [rad/s, Nm → g/s].
     pub fuel_gps: Map2,
-    /// Fuel per start [g].
+    /// Fuel per start \[g\].
     pub start_fuel_g: f64,
     /// Lower heating value [J/g].
     pub lhv_j_per_g: f64,
@@ -50,9 +50,9 @@ pub struct Machine {
     pub ratio: f64,
     /// Transmission efficiency (gear or belt).
     pub efficiency: f64,
-    /// Torque limit [Nm].
+    /// Torque limit \[Nm\].
     pub max_torque_nm: f64,
-    /// Power limit [W].
+    /// Power limit \[W\].
     pub max_power_w: f64,
     /// Speed limit [rad/s].
     pub max_radps: f64,
@@ -61,7 +61,7 @@ pub struct Machine {
 }
 
 impl Machine {
-    /// Torque limit at speed `w` (magnitude, both directions) [Nm].
+    /// Torque limit at speed `w` (magnitude, both directions) \[Nm\].
     #[inline]
     pub fn torque_limit(&self, w_radps: f64) -> f64 {
         if w_radps <= 0.0 {
@@ -71,7 +71,7 @@ impl Machine {
         }
     }
 
-    /// Electrical power `T·ω + P_loss(ω, T)` [W]; zero torque means the machine is
+    /// Electrical power `T·ω + P_loss(ω, T)` \[W\]; zero torque means the machine is
     /// declutched or unpowered and draws nothing.
     #[inline]
     pub fn electrical_w(&self, w_radps: f64, t_nm: f64) -> f64 {
@@ -96,7 +96,7 @@ pub struct Gearbox {
     pub shift_low_radps: f64,
     /// Shift speed at `shift_power_ref_w` [rad/s].
     pub shift_high_radps: f64,
-    /// Wheel power at which the shift speed reaches its high value [W].
+    /// Wheel power at which the shift speed reaches its high value \[W\].
     pub shift_power_ref_w: f64,
 }
 
@@ -164,7 +164,7 @@ fn machine(c: &MachineConfig) -> Machine {
     }
 }
 
-/// Fuel power of the Willans model [W] at speed `w` [rad/s] and torque `t` [Nm].
+/// Fuel power of the Willans model \[W\] at speed `w` [rad/s] and torque `t` \[Nm\].
 pub fn willans_fuel_power_w(e: &EngineConfig, w_radps: f64, t_nm: f64) -> f64 {
     let krpm = w_radps / RPM / 1000.0;
     let eff = e.willans_e0 - e.willans_e1 * krpm;
