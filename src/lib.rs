@@ -16,14 +16,30 @@
 //! ([`vehicle::Battery::step`]), so an optimality gap measures the strategy, not a
 //! modelling difference.
 //!
-//! Modules:
-//! - [`cycle`]: drive cycles, the step convention, composition, built-ins, trips;
-//! - [`vehicle`]: the vehicle file and its components (maps, battery);
-//! - [`model`]: wheel demand, gear schedule, candidate tables;
-//! - [`sim`]: the [`sim::Strategy`] trait, the forward simulator, the metrics;
-//! - [`strategy`]: causal strategies (rule-based CDCS);
-//! - [`limits`]: the accepted ranges (SoC step, start SoC, s range) and the memory guard;
-//! - [`error`]: error types.
+//! Modules, in layers (each uses only its own layer and those above it in this
+//! list; `scripts/check-layers.py` checks it):
+//! - [`error`], [`limits`]: the error types; the accepted ranges (SoC step, start
+//!   SoC, s range) and the memory guard;
+//! - [`cycle`], [`vehicle`], [`io`]: drive cycles (step convention, composition,
+//!   built-ins, trips); the vehicle file and its components (maps, battery);
+//!   atomic file writes;
+//! - [`plot`]: charts (plotters), from plain series;
+//! - [`model`]: wheel demand, gear schedule, the per-step candidate tables;
+//! - [`sim`]: the [`sim::Strategy`] trait, the forward simulator, the metrics, the
+//!   trajectory CSV;
+//! - [`strategy`]: the causal strategies (rule-based CDCS, the ECMS variants) and
+//!   their settings;
+//! - [`solver`], [`analysis`]: the DP reference, PMP shooting, the exported
+//!   problem; the equivalence-factor sweep and line fits;
+//! - [`convex`]: the convex cross-check (a second-order cone programme);
+//! - [`run`]: a benchmark run — every cycle × method scored against the DP, with
+//!   the method [`run::Registry`] that user strategies join;
+//! - [`report`]: the report's tables and charts;
+//! - [`results`], [`bench`]: a run's results directory; the nightly benchmarks'
+//!   history and the DP scaling study.
+//!
+//! `examples/dp_ecms_gap.rs` solves the DP and runs ECMS on a cycle and prints the
+//! gap; `examples/user_strategy.rs` adds a strategy of one's own to a run.
 //!
 //! ```
 //! use emsbench::{cycle, model::Model, sim, strategy::RuleCdcs, vehicle::Vehicle};
