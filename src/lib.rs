@@ -35,7 +35,7 @@
 //! - [`run`]: a benchmark run — every cycle × method scored against the DP, with
 //!   the method [`run::Registry`] that user strategies join;
 //! - [`report`]: the report's tables and charts;
-//! - [`results`], [`bench`]: a run's results directory; the nightly benchmarks'
+//! - [`results`], [`bench`](mod@bench): a run's results directory; the nightly benchmarks'
 //!   history and the DP scaling study.
 //!
 //! `examples/dp_ecms_gap.rs` solves the DP and runs ECMS on a cycle and prints the
