@@ -522,14 +522,6 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Peak resident memory of this process [MB], where the OS reports it.
-fn peak_memory_mb() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
-}
-
 /// `--soc-step` against the vehicle's SoC window (the one range every command
 /// shares, [`emsbench::limits::check_soc_step`]).
 fn check_soc_step(model: &Model, step: f64) -> Result<()> {
@@ -632,74 +624,15 @@ fn dp(a: &DpArgs) -> Result<()> {
         None => (solver::solve_dp(&problem, &settings, &progress)?, None),
     };
     bar.finish_and_clear();
-    let pm = sol
-        .metrics(&problem)
-        .context("internal error: the DP's path does not match its problem")?;
-    let (status, reason, infeasible_step) = match &sol.status {
-        DpStatus::Optimal => ("optimal", None, None),
-        DpStatus::Infeasible {
-            step,
-            time_s,
-            reason,
-        } => (
-            "infeasible",
-            Some(format!("{reason} (step {step}, t = {time_s:.1} s)")),
-            Some(*step),
-        ),
-    };
-    let evals_per_s = sol.evaluations as f64 / sol.backward_s.max(1e-12);
-    let mut out = match &replay {
-        Some(run) => serde_json::to_value(&run.metrics)?,
-        None => {
-            let mut v = serde_json::to_value(&pm)?;
-            v["cycle"] = serde_json::json!(problem.cycle);
-            v["strategy"] = serde_json::json!("dp");
-            let km = pm.distance_km;
-            v["fuel_l_per_100km"] = serde_json::json!(if km > 0.0 {
-                pm.fuel_g / problem.fuel_density_g_per_l / (km / 100.0)
-            } else {
-                0.0
-            });
-            v["fuel_corrected_g"] = serde_json::json!(pm.fuel_g);
-            v
-        }
-    };
-    if replay.is_none() && status != "optimal" {
-        // No optimum: no figures, rather than the zeros of an empty path.
-        for key in [
-            "distance_km",
-            "fuel_g",
-            "fuel_l_per_100km",
-            "fuel_corrected_g",
-            "soc_final",
-            "battery_loss_kj",
-            "ah_throughput",
-            "engine_starts",
-            "ev_share",
-        ] {
-            out[key] = serde_json::Value::Null;
-        }
-    }
-    out["status"] = serde_json::json!(status);
-    out["reason"] = serde_json::json!(reason);
-    out["infeasible_step"] = serde_json::json!(infeasible_step);
-    out["soc_step"] = serde_json::json!(sol.soc_step);
-    out["grid_tolerance"] = serde_json::json!(solver::grid_tolerance(sol.soc_step));
-    out["simd"] = serde_json::json!(sol.simd);
-    out["soc_points"] = serde_json::json!(sol.soc_points);
-    out["engine_states"] = serde_json::json!(sol.engine_states);
-    out["evaluations"] = serde_json::json!(sol.evaluations);
-    out["evaluations_per_s"] = serde_json::json!(evals_per_s);
-    out["backward_s"] = serde_json::json!(sol.backward_s);
-    out["forward_s"] = serde_json::json!(sol.forward_s);
-    out["state_bytes"] = serde_json::json!(sol.state_bytes);
-    out["pruned_stages"] = serde_json::json!(sol.pruned_stages);
-    out["cost_to_go_g"] =
-        serde_json::json!(sol.cost_to_go_g.is_finite().then_some(sol.cost_to_go_g));
-    out["peak_memory_mb"] = serde_json::json!(peak_memory_mb());
-    out["runtime_s"] = serde_json::json!(started.elapsed().as_secs_f64());
+    let r = solver::DpReport::new(
+        &problem,
+        &sol,
+        replay.as_ref(),
+        started.elapsed().as_secs_f64(),
+    )
+    .context("internal error: the DP's path does not match its problem")?;
     if let Some(p) = &a.json {
-        write_atomic(p, serde_json::to_string_pretty(&out)?.as_bytes())
+        write_atomic(p, serde_json::to_string_pretty(&r)?.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let (Some(p), Some(run)) = (&a.csv, &replay) {
@@ -711,40 +644,49 @@ fn dp(a: &DpArgs) -> Result<()> {
             p.display()
         );
     }
-    println!("cycle            {}", problem.cycle);
-    println!("status           {status}");
-    if let Some(r) = &reason {
-        println!("reason           {r}");
+    let f = |x: Option<f64>, p: usize| x.map_or("—".to_string(), |v| format!("{v:.p$}"));
+    println!("cycle            {}", r.cycle);
+    println!("status           {}", r.status);
+    if let Some(reason) = &r.reason {
+        println!("reason           {reason}");
     }
-    if status == "optimal" {
-        println!("distance         {:.3} km", pm.distance_km);
+    if r.status == "optimal" {
+        println!("distance         {} km", f(r.distance_km, 3));
         println!(
-            "fuel             {:.2} g  (forward pass; grid cost-to-go {:.2} g)",
-            pm.fuel_g, sol.cost_to_go_g
+            "fuel             {} g  (forward pass; grid cost-to-go {:.2} g)",
+            f(r.fuel_g, 2),
+            sol.cost_to_go_g
         );
         println!(
-            "SoC final        {:.4}  (target ≥ {:.2})",
-            pm.soc_final, problem.soc.final_min
+            "SoC final        {}  (target ≥ {:.2})",
+            f(r.soc_final, 4),
+            r.soc_target
         );
-        println!("battery loss     {:.1} kJ", pm.battery_loss_kj);
-        println!("engine starts    {}", pm.engine_starts);
-        println!("EV share         {:.1} % of distance", 100.0 * pm.ev_share);
+        println!("battery loss     {} kJ", f(r.battery_loss_kj, 1));
+        println!(
+            "engine starts    {}",
+            r.engine_starts.map_or("—".into(), |n| n.to_string())
+        );
+        println!(
+            "EV share         {} % of distance",
+            f(r.ev_share.map(|x| 100.0 * x), 1)
+        );
     }
     println!(
         "grid             {} SoC points × {} engine states, step {}",
-        sol.soc_points, sol.engine_states, sol.soc_step
+        r.soc_points, r.engine_states, r.soc_step
     );
     println!(
         "evaluations      {:.3e} in {:.3} s backward = {:.3e} /s; forward {:.3} s",
-        sol.evaluations as f64, sol.backward_s, evals_per_s, sol.forward_s
+        r.evaluations as f64, r.backward_s, r.evaluations_per_s, r.forward_s
     );
-    if let Some(mb) = peak_memory_mb() {
+    if let Some(mb) = r.peak_memory_mb {
         println!(
             "peak memory      {mb:.0} MB ({} bytes per state and stage)",
-            sol.state_bytes
+            r.state_bytes
         );
     }
-    if status != "optimal" {
+    if r.status != "optimal" {
         return Err(Infeasible.into());
     }
     Ok(())

@@ -3,12 +3,14 @@
 pub mod dp;
 pub mod pmp;
 pub mod problem;
+pub mod report;
 
 pub use dp::{
     grid_tolerance, memory_estimate, solve as solve_dp, DpError, DpSettings, DpSolution, DpStatus,
 };
 pub use pmp::{shoot as shoot_pmp, PmpPolicy, PmpSettings, PmpSolution, PmpStatus};
 pub use problem::{Problem, ProblemError, ProblemFile};
+pub use report::{peak_memory_mb, DpReport};
 
 use crate::cycle::DriveCycle;
 use crate::model::{CandidateTable, Model};

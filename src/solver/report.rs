@@ -1,0 +1,174 @@
+//! The DP's result as one typed record: what `emsbench dp --json` writes.
+
+use serde::Serialize;
+
+use super::{DpSolution, DpStatus, Problem};
+use crate::sim::SimResult;
+
+/// The DP's figures: the replayed optimum's metrics where there is an optimum
+/// and a vehicle (the same metrics as every strategy), else the path's own sums
+/// on the problem; the solver's figures always. A figure that does not exist (no
+/// optimum) is `None` (`null` in JSON), never a zero.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DpReport {
+    /// Cycle name.
+    pub cycle: String,
+    /// `dp`.
+    pub strategy: String,
+    /// Distance \[km\].
+    pub distance_km: Option<f64>,
+    /// Duration \[s\] (with a vehicle).
+    pub duration_s: Option<f64>,
+    /// Fuel including start fuel \[g\].
+    pub fuel_g: Option<f64>,
+    /// Fuel \[L/100 km\].
+    pub fuel_l_per_100km: Option<f64>,
+    /// Fuel corrected for ending below the target \[g\] (the DP ends on or above
+    /// it: its fuel).
+    pub fuel_corrected_g: Option<f64>,
+    /// Equivalence factor of the correction (with a vehicle).
+    pub s_correction: Option<f64>,
+    /// Mean of the DP's co-state as an equivalence factor (with a vehicle).
+    pub s_mean: Option<f64>,
+    /// Final SoC.
+    pub soc_final: Option<f64>,
+    /// The SoC target.
+    pub soc_target: f64,
+    /// `∫ R·i² dt` \[kJ\].
+    pub battery_loss_kj: Option<f64>,
+    /// `∫ |i| dt / 3600` \[Ah\].
+    pub ah_throughput: Option<f64>,
+    /// Engine starts.
+    pub engine_starts: Option<usize>,
+    /// Share of the distance driven with the engine off.
+    pub ev_share: Option<f64>,
+    /// Distance at which the SoC first reached the target \[km\] (with a vehicle).
+    pub charge_depleting_km: Option<f64>,
+    /// `optimal` or `infeasible`.
+    pub status: &'static str,
+    /// Why it is infeasible, with the step and time.
+    pub reason: Option<String>,
+    /// The step where it fails.
+    pub infeasible_step: Option<usize>,
+    /// Grid spacing.
+    pub soc_step: f64,
+    /// The DP's grid tolerance at that spacing (relative).
+    pub grid_tolerance: f64,
+    /// Whether the AVX-512 kernel ran.
+    pub simd: bool,
+    /// SoC grid points.
+    pub soc_points: usize,
+    /// Engine states carried (1 or 2).
+    pub engine_states: usize,
+    /// Steps × SoC points × engine states × candidates.
+    pub evaluations: u64,
+    /// Evaluations per second of the backward pass.
+    pub evaluations_per_s: f64,
+    /// Backward pass \[s\].
+    pub backward_s: f64,
+    /// Forward pass \[s\].
+    pub forward_s: f64,
+    /// Bytes per state and stage of the cost-to-go history.
+    pub state_bytes: usize,
+    /// Stages where the pruning rule held.
+    pub pruned_stages: usize,
+    /// The grid's cost-to-go at the initial state \[g\] (`None` when infinite).
+    pub cost_to_go_g: Option<f64>,
+    /// Peak resident memory of the process \[MB\] (Linux).
+    pub peak_memory_mb: Option<f64>,
+    /// Wall time \[s\].
+    pub runtime_s: f64,
+}
+
+/// Peak resident memory of this process \[MB\], where the system tells it.
+pub fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+impl DpReport {
+    /// The record of `sol` on `problem`, with its replay where there is one;
+    /// `None` when the solution's path is not one of the problem's.
+    pub fn new(
+        problem: &Problem,
+        sol: &DpSolution,
+        replay: Option<&SimResult>,
+        runtime_s: f64,
+    ) -> Option<Self> {
+        let pm = sol.metrics(problem)?;
+        let (status, reason, infeasible_step) = match &sol.status {
+            DpStatus::Optimal => ("optimal", None, None),
+            DpStatus::Infeasible {
+                step,
+                time_s,
+                reason,
+            } => (
+                "infeasible",
+                Some(format!("{reason} (step {step}, t = {time_s:.1} s)")),
+                Some(*step),
+            ),
+        };
+        let optimal = status == "optimal";
+        let some = |x: f64| optimal.then_some(x);
+        let mut r = DpReport {
+            cycle: problem.cycle.clone(),
+            strategy: "dp".into(),
+            distance_km: some(pm.distance_km),
+            duration_s: None,
+            fuel_g: some(pm.fuel_g),
+            fuel_l_per_100km: some(if pm.distance_km > 0.0 {
+                pm.fuel_g / problem.fuel_density_g_per_l / (pm.distance_km / 100.0)
+            } else {
+                0.0
+            }),
+            fuel_corrected_g: some(pm.fuel_g),
+            s_correction: None,
+            s_mean: None,
+            soc_final: some(pm.soc_final),
+            soc_target: problem.soc.final_min,
+            battery_loss_kj: some(pm.battery_loss_kj),
+            ah_throughput: some(pm.ah_throughput),
+            engine_starts: optimal.then_some(pm.engine_starts),
+            ev_share: some(pm.ev_share),
+            charge_depleting_km: None,
+            status,
+            reason,
+            infeasible_step,
+            soc_step: sol.soc_step,
+            grid_tolerance: super::grid_tolerance(sol.soc_step),
+            simd: sol.simd,
+            soc_points: sol.soc_points,
+            engine_states: sol.engine_states,
+            evaluations: sol.evaluations,
+            evaluations_per_s: sol.evaluations as f64 / sol.backward_s.max(1e-12),
+            backward_s: sol.backward_s,
+            forward_s: sol.forward_s,
+            state_bytes: sol.state_bytes,
+            pruned_stages: sol.pruned_stages,
+            cost_to_go_g: sol.cost_to_go_g.is_finite().then_some(sol.cost_to_go_g),
+            peak_memory_mb: peak_memory_mb(),
+            runtime_s,
+        };
+        if let Some(run) = replay {
+            let m = &run.metrics;
+            r.cycle = m.cycle.clone();
+            r.distance_km = Some(m.distance_km);
+            r.duration_s = Some(m.duration_s);
+            r.fuel_g = Some(m.fuel_g);
+            r.fuel_l_per_100km = Some(m.fuel_l_per_100km);
+            r.fuel_corrected_g = Some(m.fuel_corrected_g);
+            r.s_correction = Some(m.s_correction);
+            r.s_mean = m.s_mean;
+            r.soc_final = Some(m.soc_final);
+            r.soc_target = m.soc_target;
+            r.battery_loss_kj = Some(m.battery_loss_kj);
+            r.ah_throughput = Some(m.ah_throughput);
+            r.engine_starts = Some(m.engine_starts);
+            r.ev_share = Some(m.ev_share);
+            r.charge_depleting_km = m.charge_depleting_km;
+        }
+        Some(r)
+    }
+}
