@@ -704,22 +704,7 @@ fn pmp(a: &PmpArgs) -> Result<()> {
     let sol = solver::shoot_pmp(&model, &cycle, &tables, &settings, &SimOptions::default())
         .with_context(|| format!("PMP shooting on `{}`", cycle.name()))?;
     let m = &sol.run.metrics;
-    let mut out = serde_json::to_value(m)?;
-    out["status"] = serde_json::json!(sol.status.as_str());
-    out["lambda0"] = serde_json::json!(sol.lambda0);
-    out["s0"] = serde_json::json!(sol.s0);
-    out["iterations"] = serde_json::json!(sol.iterations);
-    out["switch_step"] = serde_json::json!(sol.switch_step);
-    out["soc_residual"] = serde_json::json!(sol.soc_residual);
-    out["soc_tolerance"] = serde_json::json!(settings.soc_tolerance);
-    out["dynamic_costate"] = serde_json::json!(a.dynamic_costate);
-    out["engine_costate"] = serde_json::json!(!a.no_engine_costate);
-    out["solve_s"] = serde_json::json!(sol.solve_s);
-    out["shooting"] = serde_json::json!(sol
-        .history
-        .iter()
-        .map(|&(s0, soc)| serde_json::json!({"s0": s0, "soc_final": soc}))
-        .collect::<Vec<_>>());
+    let out = solver::PmpReport::new(&sol, &settings);
     if let Some(p) = &a.json {
         write_atomic(p, serde_json::to_string_pretty(&out)?.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;

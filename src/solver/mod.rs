@@ -10,7 +10,7 @@ pub use dp::{
 };
 pub use pmp::{shoot as shoot_pmp, PmpPolicy, PmpSettings, PmpSolution, PmpStatus};
 pub use problem::{Problem, ProblemError, ProblemFile};
-pub use report::{peak_memory_mb, DpReport};
+pub use report::{peak_memory_mb, DpReport, PmpReport, ShootingRun};
 
 use crate::cycle::DriveCycle;
 use crate::model::{CandidateTable, Model};

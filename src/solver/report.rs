@@ -172,3 +172,67 @@ impl DpReport {
         Some(r)
     }
 }
+
+/// One simulation of the shooting.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ShootingRun {
+    /// The `s0` simulated (the splice runs repeat the upper end's).
+    pub s0: f64,
+    /// Its final SoC.
+    pub soc_final: f64,
+}
+
+/// PMP's result as `emsbench pmp --json` writes it: the metrics of the returned
+/// run (flattened) and the shooting's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PmpReport {
+    /// The returned run's metrics.
+    #[serde(flatten)]
+    pub metrics: crate::sim::Metrics,
+    /// `optimal`, `inactive`, `unreachable`, `iteration_limit`, `target_missed`.
+    pub status: &'static str,
+    /// The SoC co-state at the start \[g per unit SoC\].
+    pub lambda0: f64,
+    /// The equivalence factor at the start.
+    pub s0: f64,
+    /// Simulations run.
+    pub iterations: usize,
+    /// The splice step, where the two ends' paths were joined.
+    pub switch_step: Option<usize>,
+    /// `SoC_N − SoC_final`.
+    pub soc_residual: f64,
+    /// The residual `optimal` allows.
+    pub soc_tolerance: f64,
+    /// Whether the SoC-dependent co-state was integrated.
+    pub dynamic_costate: bool,
+    /// Whether the engine-state co-state was used.
+    pub engine_costate: bool,
+    /// Wall time of the shooting \[s\].
+    pub solve_s: f64,
+    /// Every simulation, in order.
+    pub shooting: Vec<ShootingRun>,
+}
+
+impl PmpReport {
+    /// The record of `sol`, shot with `settings`.
+    pub fn new(sol: &super::PmpSolution, settings: &super::PmpSettings) -> Self {
+        PmpReport {
+            metrics: sol.run.metrics.clone(),
+            status: sol.status.as_str(),
+            lambda0: sol.lambda0,
+            s0: sol.s0,
+            iterations: sol.iterations,
+            switch_step: sol.switch_step,
+            soc_residual: sol.soc_residual,
+            soc_tolerance: settings.soc_tolerance,
+            dynamic_costate: settings.dynamic_costate,
+            engine_costate: settings.engine_costate,
+            solve_s: sol.solve_s,
+            shooting: sol
+                .history
+                .iter()
+                .map(|&(s0, soc_final)| ShootingRun { s0, soc_final })
+                .collect(),
+        }
+    }
+}
