@@ -1,0 +1,250 @@
+//! The SoC grid (battery parameters per point, interpolation of the cost-to-go)
+//! and the boundary line of the final constraint (Sundström, Ambühl & Guzzella
+//! 2010).
+
+use std::cmp::Ordering;
+
+use super::super::problem::Problem;
+use super::BOUNDARY_ITERATIONS;
+use crate::vehicle::battery::current_a;
+
+/// The SoC grid with the battery parameters at each point.
+pub(super) struct Grid {
+    pub(super) min: f64,
+    pub(super) inv_step: f64,
+    pub(super) m: usize,
+    pub(super) soc: Vec<f64>,
+    pub(super) voc: Vec<f64>,
+    pub(super) r_dis: Vec<f64>,
+    pub(super) r_chg: Vec<f64>,
+}
+
+impl Grid {
+    pub(super) fn new(p: &Problem, step: f64) -> Self {
+        let span = p.soc.max - p.soc.min;
+        // Largest m with min + (m−1)·step ≤ max (a small slack absorbs rounding).
+        let m = ((span / step) * (1.0 + 1e-12)).floor() as usize + 1;
+        let soc: Vec<f64> = (0..m).map(|j| p.soc.min + j as f64 * step).collect();
+        let b = &p.battery;
+        Grid {
+            min: p.soc.min,
+            inv_step: 1.0 / step,
+            m,
+            voc: soc.iter().map(|&s| b.voc.eval(s)).collect(),
+            r_dis: soc.iter().map(|&s| b.r_discharge.eval(s)).collect(),
+            r_chg: soc.iter().map(|&s| b.r_charge.eval(s)).collect(),
+            soc,
+        }
+    }
+
+    /// `J(s)` by linear interpolation; `+∞` never mixes with a finite value except
+    /// through the boundary node `(b, J_b)`.
+    #[inline(always)]
+    pub(super) fn interp<T: Copy + Into<f64>>(
+        &self,
+        jn: &[T],
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> f64 {
+        let (i, w) = self.locate(s);
+        self.interp_at(jn, i, w, s, boundary)
+    }
+
+    /// Cell `i` and weight `w ∈ [0, 1]` of SoC `s` (clamped to the grid).
+    #[inline(always)]
+    pub(super) fn locate(&self, s: f64) -> (usize, f64) {
+        let x = (s - self.min) * self.inv_step;
+        // s ≥ min is guaranteed by the battery transition; x < 0 only by rounding.
+        let i = (x.max(0.0) as usize).min(self.m - 2);
+        (i, (x - i as f64).clamp(0.0, 1.0))
+    }
+
+    /// [`Grid::interp`] with the cell already located.
+    #[inline(always)]
+    pub(super) fn interp_at<T: Copy + Into<f64>>(
+        &self,
+        jn: &[T],
+        i: usize,
+        w: f64,
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> f64 {
+        let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
+        if a < f64::INFINITY && b < f64::INFINITY {
+            return a + w * (b - a);
+        }
+        self.interp_edge(a, b, i, w, s, boundary)
+    }
+
+    #[cold]
+    pub(super) fn interp_edge(
+        &self,
+        a: f64,
+        b: f64,
+        i: usize,
+        w: f64,
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> f64 {
+        if a == f64::INFINITY && b < f64::INFINITY {
+            // The boundary lies in this cell: interpolate between it and the
+            // first feasible grid point.
+            return match boundary {
+                Some((bs, bc)) if s >= bs => {
+                    let gb = self.soc[i + 1];
+                    if gb > bs {
+                        bc + (s - bs) / (gb - bs) * (b - bc)
+                    } else {
+                        b
+                    }
+                }
+                _ => f64::INFINITY,
+            };
+        }
+        if a < f64::INFINITY && w == 0.0 {
+            return a;
+        }
+        f64::INFINITY
+    }
+
+    /// `∂J/∂SoC` at `s` from the cell around it (or the boundary node), if finite.
+    pub(super) fn slope<T: Copy + Into<f64>>(
+        &self,
+        jn: &[T],
+        s: f64,
+        boundary: Option<(f64, f64)>,
+    ) -> Option<f64> {
+        let x = (s - self.min) * self.inv_step;
+        let i = (x.max(0.0) as usize).min(self.m - 2);
+        let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
+        if a < f64::INFINITY && b < f64::INFINITY {
+            return Some((b - a) * self.inv_step);
+        }
+        match boundary {
+            Some((bs, bc)) if a == f64::INFINITY && b < f64::INFINITY && self.soc[i + 1] > bs => {
+                Some((b - bc) / (self.soc[i + 1] - bs))
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The boundary node at a stage: lowest feasible SoC and the cost from it per
+/// engine state.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Boundary {
+    pub(super) soc: f64,
+    pub(super) cost: [f64; 2],
+}
+
+impl Boundary {
+    pub(super) fn node(b: Option<Boundary>, state: usize) -> Option<(f64, f64)> {
+        b.map(|b| (b.soc, b.cost[state]))
+    }
+}
+
+/// Whether `J` (one engine state) never rises with SoC, the boundary node
+/// included. Then a candidate with more power and no less fuel than another can
+/// never be strictly better (it lands at a lower SoC), which is what makes the
+/// Pareto pruning exact; the DP checks this at every stage and prunes only then.
+pub(super) fn non_increasing(jn: &[f64], node: Option<(f64, f64)>) -> bool {
+    let first_finite = jn.iter().position(|v| *v < f64::INFINITY);
+    let grid_ok = jn.windows(2).all(|w| w[1] <= w[0]);
+    let node_ok = match (node, first_finite) {
+        (Some((_, bc)), Some(i)) => bc >= jn[i],
+        _ => true,
+    };
+    grid_ok && node_ok
+}
+
+/// The boundary at stage k from the one at k+1: the candidate that reaches
+/// `b_{k+1}` from the lowest SoC.
+pub(super) fn boundary_step(
+    p: &Problem,
+    k: usize,
+    next: Boundary,
+    engine_state: bool,
+) -> Option<Boundary> {
+    let st = &p.steps[k];
+    let kappa = p.battery.soc_per_amp(st.dt_s);
+    let mut found: Option<(f64, usize)> = None;
+    // Within an engine block the candidates ascend in power, and the SoC from
+    // which a candidate lands on b_{k+1} rises with its power: the first one that
+    // meets the limits is the block's best (equal powers tie, least fuel wins).
+    for block in [0..st.n_off, st.n_off..st.len()] {
+        let mut hit: Option<f64> = None;
+        for c in block {
+            let pw = st.power_w[c];
+            if hit.is_some_and(|h| pw > h) {
+                break;
+            }
+            let mut s = next.soc;
+            let mut ok = true;
+            for _ in 0..BOUNDARY_ITERATIONS {
+                let (voc, r) = p.battery.voc_r(s, pw);
+                match current_a(voc, r, pw) {
+                    Some(i) => {
+                        let s_new = next.soc + i * kappa;
+                        let done = s_new.total_cmp(&s) == Ordering::Equal;
+                        s = s_new;
+                        if done {
+                            break;
+                        }
+                    }
+                    None => {
+                        ok = false;
+                        break;
+                    }
+                }
+            }
+            if !ok || s > p.soc.max {
+                continue;
+            }
+            // The current limits at the boundary SoC itself.
+            let (voc, r) = p.battery.voc_r(s, pw);
+            match current_a(voc, r, pw) {
+                Some(i)
+                    if i <= p.battery.current_max_discharge_a
+                        && -i <= p.battery.current_max_charge_a => {}
+                _ => continue,
+            }
+            hit = Some(pw);
+            let better = match found {
+                None => true,
+                Some((bs, bc)) => {
+                    s.total_cmp(&bs)
+                        .then(st.fuel_g[c].total_cmp(&st.fuel_g[bc]))
+                        == Ordering::Less
+                }
+            };
+            if better {
+                found = Some((s, c));
+            }
+        }
+    }
+    let (soc, c) = found?;
+    if soc < p.soc.min {
+        return None;
+    }
+    let on = st.engine_on(c);
+    let next_state = usize::from(on && engine_state);
+    let start = if engine_state {
+        p.engine_start_fuel_g
+    } else {
+        0.0
+    };
+    let cost = [
+        st.fuel_g[c] + if on { start } else { 0.0 } + next.cost[next_state],
+        st.fuel_g[c] + next.cost[next_state],
+    ];
+    Some(Boundary { soc, cost })
+}
+
+#[inline(always)]
+pub(super) fn min(a: f64, b: f64) -> f64 {
+    if a.total_cmp(&b) == Ordering::Less {
+        a
+    } else {
+        b
+    }
+}

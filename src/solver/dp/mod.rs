@@ -1,0 +1,221 @@
+//! Dynamic programming: the global optimum on the SoC grid.
+//!
+//! State: SoC on a uniform grid over the window, and (by default) the engine's
+//! on/off state so that a start can cost fuel. Backward recursion
+//!
+//! ```text
+//! J_N(s, e) = 0 if s ≥ SoC_final, +∞ otherwise
+//! J_k(s, e) = min_c  fuel_c + m_start·[on_c ∧ ¬e] + J_{k+1}(s − i(s, P_c)·Δt/(3600·Q), on_c)
+//! ```
+//!
+//! over the step's candidates `c` (the shared candidate table), with every battery
+//! limit checked by the shared battery transition and `J_{k+1}` linearly
+//! interpolated in SoC. Infeasible is `+∞` and is never interpolated with a finite
+//! value (that would give a finite cost to an infeasible state).
+//!
+//! **The final constraint is treated exactly with a boundary line** (Sundström,
+//! Ambühl & Guzzella 2010): `b_k`, the lowest SoC at step k from which
+//! `SoC_N ≥ SoC_final` can still be met, and the cost of the only path from it (the
+//! most-charging control at every step), are computed backward alongside the grid.
+//! Between `b_{k+1}` and the first feasible grid point the cost-to-go is
+//! interpolated between the boundary node and that grid point, instead of between
+//! `+∞` and a finite value; so the feasible region does not erode by a grid cell
+//! per step and the constraint holds with equality where it binds.
+//!
+//! The forward pass starts from `SoC_init` (off the grid in general) and at every
+//! step re-optimises over all candidates at the true state, with the exact battery
+//! step; the reported fuel is this forward simulation's. The cost-to-go of every
+//! stage is kept in single precision (4 bytes per state and stage; see
+//! [`DpSolution::state_bytes`]): the forward re-optimisation and the co-state
+//! `λ = ∂J/∂SoC` along the optimal path need it, and a policy alone could give
+//! neither. The recursion itself runs in double precision.
+//!
+//! Parallel over grid points with rayon; each grid point is computed by one task in
+//! a fixed order, so the result is bit for bit the same with any number of threads.
+
+mod backward;
+mod forward;
+mod grid;
+mod kernel;
+
+pub use forward::PathMetrics;
+
+use super::problem::Problem;
+
+/// Relative fuel error of the DP per unit of SoC grid spacing: the optimum
+/// converges to first order in the spacing (linear interpolation of the
+/// cost-to-go). Measured on trip7 at 0.1/0.05/0.025 %: 929.99/928.22/927.37 g
+/// (limit ≈ 926.5 g), an error of 3.8 × spacing; 5 leaves a margin.
+pub const GRID_ERROR_PER_STEP: f64 = 5.0;
+
+/// How far below the DP optimum (relative) another method may land without a
+/// bug: the DP's own grid error at this SoC spacing (0.5 % at 0.1 %).
+pub fn grid_tolerance(soc_step: f64) -> f64 {
+    GRID_ERROR_PER_STEP * soc_step
+}
+
+/// Grid points per parallel task. Each chunk is its own task (no larger leaves),
+/// so a thread that runs out of work steals at most a chunk's worth from the
+/// other's tail: 27 tasks per stage at 0.1 %.
+const CHUNK: usize = 32;
+
+/// Candidates per batch of the inner loop.
+const BATCH: usize = 32;
+
+/// Fixed-point iterations for the boundary SoC (converges to rounding in 3).
+const BOUNDARY_ITERATIONS: usize = 8;
+
+/// DP settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DpSettings {
+    /// Grid spacing in SoC (0.001 = 0.1 %).
+    pub soc_step: f64,
+    /// Carry the engine on/off state (start fuel in the recursion).
+    pub engine_state: bool,
+    /// Skip dominated candidates where that is exact: at a stage whose
+    /// cost-to-go never rises with SoC, a candidate with more battery power and
+    /// no less fuel than another cannot be strictly better (checked per stage).
+    pub prune: bool,
+    /// Use the AVX-512 build of the inner loop where the CPU has it (same bits).
+    pub simd: bool,
+    /// Largest allocation the solve may make \[bytes\]; a larger one is refused
+    /// before it is made ([`memory_estimate`]).
+    pub max_memory_bytes: u64,
+}
+
+/// Why a solve did not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DpError {
+    /// The SoC step is out of range.
+    #[error(transparent)]
+    Grid(#[from] crate::limits::RangeError),
+    /// The cost-to-go history would not fit.
+    #[error(transparent)]
+    Memory(#[from] crate::limits::MemoryError),
+}
+
+/// Bytes of the cost-to-go history (f32 per stage, state and grid point) and the
+/// solver's working arrays for `p` at `settings`: the allocation a solve makes.
+pub fn memory_estimate(p: &Problem, settings: &DpSettings) -> u64 {
+    memory_estimate_for(p.steps.len(), p.soc.max - p.soc.min, settings)
+}
+
+/// [`memory_estimate`] from the figures alone: `steps` stages over a SoC window
+/// of `span`.
+pub fn memory_estimate_for(steps: usize, span: f64, settings: &DpSettings) -> u64 {
+    let m = ((span / settings.soc_step).max(0.0) * (1.0 + 1e-12)).floor() + 1.0;
+    let states = if settings.engine_state { 2.0 } else { 1.0 };
+    let n = steps as f64;
+    // History (4 bytes), two f64 cost arrays and the grid's four f64 tables, the
+    // boundary line per stage and the forward pass's per-step records.
+    let bytes = (n + 1.0) * states * m * 4.0 + m * (2.0 * states + 4.0) * 8.0 + (n + 1.0) * 64.0;
+    bytes.min(u64::MAX as f64) as u64
+}
+
+impl Default for DpSettings {
+    fn default() -> Self {
+        DpSettings {
+            soc_step: 0.001,
+            engine_state: true,
+            prune: true,
+            simd: true,
+            max_memory_bytes: crate::limits::DEFAULT_MAX_MEMORY_BYTES,
+        }
+    }
+}
+
+/// Outcome of a solve.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DpStatus {
+    /// The optimum on the grid was found.
+    Optimal,
+    /// No control sequence meets the constraints.
+    Infeasible {
+        /// The step where it fails.
+        step: usize,
+        /// Its start time \[s\].
+        time_s: f64,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// The DP's result: the forward path and the solver's figures.
+#[derive(Debug, Clone)]
+pub struct DpSolution {
+    /// Optimal or infeasible.
+    pub status: DpStatus,
+    /// Grid spacing used.
+    pub soc_step: f64,
+    /// Grid points.
+    pub soc_points: usize,
+    /// Engine states carried (1 or 2).
+    pub engine_states: usize,
+    /// `Σ_k soc_points × engine_states × candidates_k`.
+    pub evaluations: u64,
+    /// Wall time of the backward recursion \[s\].
+    pub backward_s: f64,
+    /// Wall time of the forward pass \[s\].
+    pub forward_s: f64,
+    /// Bytes stored per state and stage (the cost-to-go in `f32`).
+    pub state_bytes: usize,
+    /// Stages where the pruning rule held and was used.
+    pub pruned_stages: usize,
+    /// Whether the AVX-512 kernel ran (else the portable loop; the same bits).
+    pub simd: bool,
+    /// Cost-to-go at the initial state \[g\] (grid estimate; the forward fuel is the
+    /// reported one).
+    pub cost_to_go_g: f64,
+    /// Chosen candidate per step, as its index in the original candidate list
+    /// (the step's candidate table).
+    pub path: Vec<usize>,
+    /// SoC at each sample 0..=N.
+    pub soc: Vec<f64>,
+    /// Engine on over each step.
+    pub engine_on: Vec<bool>,
+    /// Co-state `∂J/∂SoC` [g per unit SoC] at each sample 0..N along the path, when
+    /// defined.
+    pub lambda: Vec<Option<f64>>,
+    /// The co-state as an ECMS equivalence factor `s = −λ·Q_lhv / (3600·Q·Voc)`.
+    pub s: Vec<Option<f64>>,
+    /// Fuel of the forward path including start fuel \[g\].
+    pub fuel_g: f64,
+}
+
+/// Solves the problem. `progress(done)` is called after each backward stage.
+/// The SoC step is checked and the memory estimated first: a step out of range
+/// or an allocation above `settings.max_memory_bytes` is an error, never an abort.
+pub fn solve(
+    p: &Problem,
+    settings: &DpSettings,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DpSolution, DpError> {
+    check(p, settings)?;
+    // On a worker thread of the pool: each stage's parallel loop then forks and
+    // joins among the workers. Called from outside the pool (the command line's
+    // main thread), every stage would otherwise hand its work to the pool and
+    // block until woken, two thread wake-ups per stage.
+    Ok(rayon::scope(|_| {
+        let b = backward::backward(p, settings, progress);
+        forward::forward(p, settings, &b)
+    }))
+}
+
+/// The checks [`solve`] makes before it allocates: the SoC step's range and the
+/// memory estimate against `settings.max_memory_bytes`.
+pub fn check(p: &Problem, settings: &DpSettings) -> Result<(), DpError> {
+    crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
+    crate::limits::check_memory(
+        format!(
+            "the DP on `{}` ({} steps at SoC step {})",
+            p.cycle,
+            p.steps.len(),
+            settings.soc_step
+        ),
+        memory_estimate(p, settings),
+        settings.max_memory_bytes,
+        "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
+    )?;
+    Ok(())
+}
