@@ -181,17 +181,46 @@ fn image(out: &mut String, alt: &str, file: &str) {
     let _ = writeln!(out, "![{alt}]({file})\n");
 }
 
+/// What every section of the report reads: the run and its cases, sorted.
+struct Shared<'a> {
+    r: &'a ReportInput<'a>,
+    c: Cases<'a>,
+    /// Cycles whose DP ends on the SoC target.
+    active: Vec<&'a str>,
+    /// Cycles within the electric range.
+    inactive: Vec<&'a str>,
+    /// The strategies scored against the DP.
+    scored: Vec<&'a str>,
+    /// The sweep's `s_sustain`, when it ran.
+    s_sustain: Option<f64>,
+}
+
+impl<'a> Shared<'a> {
+    fn new(r: &'a ReportInput<'a>) -> Self {
+        let c = Cases::new(r.cases, r.model.vehicle.config.battery.soc_final);
+        Shared {
+            active: c.active_cycles(),
+            inactive: c.inactive_cycles(),
+            scored: c.scored(),
+            s_sustain: r.sweep.map(|s| s.s_sustain),
+            r,
+            c,
+        }
+    }
+}
+
+/// A chart's file, relative to the run directory.
+fn chart_path(name: &str) -> String {
+    format!("{CHART_DIR}/{name}.png")
+}
+
 /// Writes `report.md` and its charts into `dir`.
 pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     let soc_target = r.model.vehicle.config.battery.soc_final;
-    let c = Cases::new(r.cases, soc_target);
-    let active = c.active_cycles();
-    let inactive = c.inactive_cycles();
-    let scored = c.scored();
-    let s_sustain = r.sweep.map(|s| s.s_sustain);
+    let sh = Shared::new(r);
+    let c = &sh.c;
     let mut jobs: Vec<Job> = Vec::new();
     let mut md = String::new();
-    let chart_path = |name: &str| format!("{CHART_DIR}/{name}.png");
 
     let _ = writeln!(md, "# emsbench report — run {}\n", r.run_id);
     let ok = r.cases.iter().filter(|c| c.row.status.is_ok()).count();
@@ -223,9 +252,58 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
          figure below: `summary.csv`, `trajectories/`.\n\n",
     );
 
-    // --- Gap to the optimum.
+    let averages = section_gap(&mut md, &mut jobs, &sh);
+    section_convex(&mut md, &sh);
+    section_baseline(&mut md, &sh);
+    section_layout(&mut md, &sh);
+    section_estimate(&mut md, &mut jobs, &sh);
+    section_factors(&mut md, &mut jobs, &sh);
+    section_machines(&mut md, &mut jobs, &sh);
+    section_per_cycle(&mut md, &mut jobs, &sh);
+    section_cases(&mut md, &sh);
+
+    let results: Vec<Result<String, PlotError>> = jobs
+        .par_iter()
+        .map(|(file, draw)| draw(&dir.join(file)).map(|()| file.clone()))
+        .collect();
+    let (mut charts, mut failed_charts) = (Vec::new(), Vec::new());
+    for r in results {
+        match r {
+            Ok(file) => charts.push(file),
+            Err(e) => failed_charts.push(e.to_string()),
+        }
+    }
+    if !failed_charts.is_empty() {
+        md.push_str("## Charts that could not be drawn\n\n");
+        for e in &failed_charts {
+            let _ = writeln!(md, "- {}", md_escape(e));
+        }
+        md.push('\n');
+    }
+    let path = dir.join("report.md");
+    crate::io::write_atomic(&path, md.as_bytes()).map_err(|source| ReportError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(Report {
+        charts,
+        gap_averages: averages,
+        failed_charts,
+    })
+}
+
+/// The report's section: Gap to the optimum.
+fn section_gap<'a>(
+    md: &mut String,
+    jobs: &mut Vec<Job<'a>>,
+    sh: &'a Shared<'a>,
+) -> Vec<tables::GapAverage> {
+    let c = &sh.c;
+    let active = &sh.active;
+    let inactive = &sh.inactive;
+    let scored = &sh.scored;
     md.push_str("## Gap to the optimum\n\n");
-    let averages = tables::gap_averages(&c);
+    let averages = tables::gap_averages(c);
     if active.is_empty() {
         md.push_str(
             "No cycle of this run ends on the SoC target under the DP (all are within the \
@@ -250,7 +328,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
             (|r| r.fuel_corrected_g, 1),
             (|r| r.fuel_l_per_100km, 2),
         ];
-        let mut rows = gap_rows(&c, &active, &dp_columns, |r| r.gap_pct, 2);
+        let mut rows = gap_rows(c, active, &dp_columns, |r| r.gap_pct, 2);
         let mut mean_row = vec![
             "**mean**".into(),
             String::new(),
@@ -270,10 +348,10 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         max_row.extend(averages.iter().map(|a| signed(a.max_pct, 2)));
         rows.push(mean_row);
         rows.push(max_row);
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         let file = chart_path("gap_pct");
-        image(&mut md, "gap to DP per cycle [%]", &file);
-        let bars = figures::gap_bars(&c, &active, true);
+        image(md, "gap to DP per cycle [%]", &file);
+        let bars = figures::gap_bars(c, active, true);
         jobs.push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
     }
     if !inactive.is_empty() {
@@ -285,15 +363,19 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         head.extend(scored.iter().map(|s| format!("{s} g")));
         let dp_columns: [(RowField, usize); 2] =
             [(|r| r.distance_km, 1), (|r| r.fuel_corrected_g, 1)];
-        let rows = gap_rows(&c, &inactive, &dp_columns, |r| r.gap_g, 1);
-        table(&mut md, &head, &rows);
+        let rows = gap_rows(c, inactive, &dp_columns, |r| r.gap_g, 1);
+        table(md, &head, &rows);
         let file = chart_path("gap_g");
-        image(&mut md, "gap to DP per cycle [g]", &file);
-        let bars = figures::gap_bars(&c, &inactive, false);
+        image(md, "gap to DP per cycle [g]", &file);
+        let bars = figures::gap_bars(c, inactive, false);
         jobs.push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
     }
+    averages
+}
 
-    // --- Convex cross-check.
+/// The report's section: Convex cross-check.
+fn section_convex<'a>(md: &mut String, sh: &'a Shared<'a>) {
+    let r = sh.r;
     md.push_str("## Convex cross-check\n\n");
     if r.convex.is_empty() {
         md.push_str(if r.experiments {
@@ -349,7 +431,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 ]
             })
             .collect();
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         md.push_str(
             "Component maps as convex quadratics (Murgovski et al. 2012), fitted with faer \
              at every step's speeds of the DP's schedule: engine fuel power against engine \
@@ -393,10 +475,14 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 ]
             })
             .collect();
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
     }
+}
 
-    // --- Against the rule-based CDCS.
+/// The report's section: Against the rule-based CDCS.
+fn section_baseline<'a>(md: &mut String, sh: &'a Shared<'a>) {
+    let c = &sh.c;
+    let active = &sh.active;
     md.push_str("## Against the rule-based CDCS (thesis Table 6.4)\n\n");
     if active.is_empty() || !c.strategies().contains(&BASELINE) {
         md.push_str("Needs rule-cdcs and at least one cycle beyond the electric range.\n\n");
@@ -410,7 +496,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
              throughput `∫|i| dt` says how much more the battery is cycled: losses grow \
              with it and with the current's peaks.\n\n",
         );
-        let vs = tables::vs_baseline(&c);
+        let vs = tables::vs_baseline(c);
         let summary_head: Vec<String> = [
             "strategy",
             "mean fuel %",
@@ -435,7 +521,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 ]
             })
             .collect();
-        table(&mut md, &summary_head, &summary_rows);
+        table(md, &summary_head, &summary_rows);
         md.push_str("Per cycle:\n\n");
         let mut per_head = vec!["cycle".to_string()];
         for v in &vs {
@@ -454,10 +540,13 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 row
             })
             .collect();
-        table(&mut md, &per_head, &per_rows);
+        table(md, &per_head, &per_rows);
     }
+}
 
-    // --- Drive-cycle layout.
+/// The report's section: Drive-cycle layout.
+fn section_layout<'a>(md: &mut String, sh: &'a Shared<'a>) {
+    let c = &sh.c;
     md.push_str("## Drive-cycle layout: trip2 (city first) vs trip3 (highway first)\n\n");
     let (a, b) = ("trip2", "trip3");
     if c.row(a, "dp").is_none() || c.row(b, "dp").is_none() {
@@ -504,11 +593,14 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 ]
             })
             .collect();
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         md.push_str("SoC and fuel along both trips: see the per-cycle charts below.\n\n");
     }
+}
 
-    // --- Trip-distance estimate.
+/// The report's section: Trip-distance estimate.
+fn section_estimate<'a>(md: &mut String, jobs: &mut Vec<Job<'a>>, sh: &'a Shared<'a>) {
+    let r = sh.r;
     md.push_str("## Trip-distance estimate\n\n");
     let est = tables::estimate_table(r.estimate);
     if est.rows.is_empty() {
@@ -540,16 +632,21 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         let mut mean_row = vec!["**mean**".to_string()];
         mean_row.extend(est.mean.iter().map(|g| format!("**{}**", signed(*g, 2))));
         rows.push(mean_row);
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         let file = chart_path("estimate");
-        image(&mut md, "gap against the estimate error", &file);
+        image(md, "gap against the estimate error", &file);
         let chart = figures::estimate_chart(&est);
         jobs.push((file, Box::new(move |p| plot::line_chart(&chart, p))));
     }
+}
 
-    // --- Equivalence factor.
+/// The report's section: Equivalence factor.
+fn section_factors<'a>(md: &mut String, jobs: &mut Vec<Job<'a>>, sh: &'a Shared<'a>) {
+    let r = sh.r;
+    let c = &sh.c;
+    let s_sustain = sh.s_sustain;
     md.push_str("## Equivalence-factor validation\n\n");
-    let v = tables::factor_validation(&c, s_sustain);
+    let v = tables::factor_validation(c, s_sustain);
     if v.cycles.is_empty() || v.pmp_s0.iter().all(Option::is_none) {
         md.push_str("Needs PMP and at least one cycle beyond the electric range.\n\n");
     } else {
@@ -591,7 +688,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 f(e.max_abs_error_pct, 1),
             ]
         }));
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         let mut head = vec!["cycle".to_string(), "PMP s0".to_string()];
         head.extend(v.estimates.iter().map(|e| e.name.clone()));
         let rows: Vec<Vec<String>> = v
@@ -606,9 +703,9 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 row
             })
             .collect();
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         let file = chart_path("ef_validation");
-        image(&mut md, "equivalence-factor estimates", &file);
+        image(md, "equivalence-factor estimates", &file);
         let chart = figures::validation_chart(&v);
         jobs.push((file, Box::new(move |p| plot::line_chart(&chart, p))));
     }
@@ -643,18 +740,22 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
                 format!("{:.2}", THESIS_SWEEP.2),
             ],
         ];
-        table(&mut md, &head, &rows);
+        table(md, &head, &rows);
         let file = chart_path("sweep");
-        image(&mut md, "equivalence-factor sweep", &file);
+        image(md, "equivalence-factor sweep", &file);
         let sw = sw.clone();
         jobs.push((
             file,
             Box::new(move |p| crate::analysis::sweep_chart(&sw, p)),
         ));
     }
+}
 
-    // --- Engine and machines on the featured cycle.
-    if let Some(cy) = featured(&c).filter(|cy| !figures::map_panels(&c, cy).is_empty()) {
+/// The report's section: Engine and machines on the featured cycle.
+fn section_machines<'a>(md: &mut String, jobs: &mut Vec<Job<'a>>, sh: &'a Shared<'a>) {
+    let r = sh.r;
+    let c = &sh.c;
+    if let Some(cy) = featured(c).filter(|cy| !figures::map_panels(c, cy).is_empty()) {
         let _ = writeln!(
             md,
             "## How the engine and the motors are used ({})\n",
@@ -666,27 +767,32 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
              power (thesis figure 6.1: EM where it gives at least twice the engine's power, \
              ICE for the reverse).\n\n",
         );
-        let panels = figures::map_panels(&c, cy);
+        let panels = figures::map_panels(c, cy);
         let n = panels.len().max(1);
         let cols = if n > 1 { 2 } else { 1 };
         let grid_rows = n.div_ceil(cols);
         let file = chart_path(&format!("engine_map_{}", file_stem(cy)));
-        image(&mut md, "engine operating points", &file);
+        image(md, "engine operating points", &file);
         let grid = plot::EfficiencyGrid::of(&r.model.vehicle.engine);
         jobs.push((
             file,
             Box::new(move |p| plot::engine_map_panels(&grid, &panels, (grid_rows, cols), p)),
         ));
-        let charts = figures::machine_use_panels(&c, cy);
+        let charts = figures::machine_use_panels(c, cy);
         let file = chart_path(&format!("machine_use_{}", file_stem(cy)));
-        image(&mut md, "which machine drives", &file);
+        image(md, "which machine drives", &file);
         jobs.push((
             file,
             Box::new(move |p| plot::panels(&charts, (grid_rows, cols), (800, 450), p)),
         ));
     }
+}
 
-    // --- Per cycle.
+/// The report's section: Per cycle.
+fn section_per_cycle<'a>(md: &mut String, jobs: &mut Vec<Job<'a>>, sh: &'a Shared<'a>) {
+    let r = sh.r;
+    let c = &sh.c;
+    let s_sustain = sh.s_sustain;
     md.push_str("## Per cycle\n\n");
     md.push_str(
         "SoC, cumulative fuel and accumulated battery losses against distance for every \
@@ -699,25 +805,24 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         }
         let _ = writeln!(md, "### {}\n", md_escape(cy));
         let file = chart_path(&format!("cycle_{}", file_stem(cy)));
-        image(
-            &mut md,
-            &format!("{}: SoC, fuel, losses", md_escape(cy)),
-            &file,
-        );
-        let charts = figures::cycle_panels(&c, r.model, cy);
+        image(md, &format!("{}: SoC, fuel, losses", md_escape(cy)), &file);
+        let charts = figures::cycle_panels(c, r.model, cy);
         jobs.push((
             file,
             Box::new(move |p| plot::panels(&charts, (3, 1), (1100, 430), p)),
         ));
         if c.target_active(cy) {
             let file = chart_path(&format!("s_{}", file_stem(cy)));
-            image(&mut md, &format!("{}: s(t)", md_escape(cy)), &file);
-            let chart = figures::factor_chart(&c, cy, s_sustain);
+            image(md, &format!("{}: s(t)", md_escape(cy)), &file);
+            let chart = figures::factor_chart(c, cy, s_sustain);
             jobs.push((file, Box::new(move |p| plot::line_chart(&chart, p))));
         }
     }
+}
 
-    // --- Every case.
+/// The report's section: Every case.
+fn section_cases<'a>(md: &mut String, sh: &'a Shared<'a>) {
+    let r = sh.r;
     md.push_str("## Every case\n\n");
     let head: Vec<String> = [
         "cycle",
@@ -765,34 +870,5 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
             ]
         })
         .collect();
-    table(&mut md, &head, &rows);
-
-    let results: Vec<Result<String, PlotError>> = jobs
-        .par_iter()
-        .map(|(file, draw)| draw(&dir.join(file)).map(|()| file.clone()))
-        .collect();
-    let (mut charts, mut failed_charts) = (Vec::new(), Vec::new());
-    for r in results {
-        match r {
-            Ok(file) => charts.push(file),
-            Err(e) => failed_charts.push(e.to_string()),
-        }
-    }
-    if !failed_charts.is_empty() {
-        md.push_str("## Charts that could not be drawn\n\n");
-        for e in &failed_charts {
-            let _ = writeln!(md, "- {}", md_escape(e));
-        }
-        md.push('\n');
-    }
-    let path = dir.join("report.md");
-    crate::io::write_atomic(&path, md.as_bytes()).map_err(|source| ReportError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    Ok(Report {
-        charts,
-        gap_averages: averages,
-        failed_charts,
-    })
+    table(md, &head, &rows);
 }
