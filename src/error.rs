@@ -210,7 +210,7 @@ pub enum SimError {
     #[error(transparent)]
     CannotFollow(#[from] CannotFollow),
     /// Every candidate violates a battery limit at this SoC.
-    #[error("step {step} (t = {time_s:.1} s): no control keeps the battery within its limits at SoC {soc:.4} ({reason})")]
+    #[error("step {step} (t = {time_s:.1} s): no control keeps the battery within its limits at SoC {soc:.6} ({reason})")]
     BatteryInfeasible {
         /// Step index.
         step: usize,
@@ -222,7 +222,7 @@ pub enum SimError {
         reason: String,
     },
     /// The strategy returned a candidate the battery cannot take.
-    #[error("step {step} (t = {time_s:.1} s): strategy `{strategy}` chose candidate {candidate}, which the battery cannot take at SoC {soc:.4} ({reason})")]
+    #[error("step {step} (t = {time_s:.1} s): strategy `{strategy}` chose candidate {candidate}, which the battery cannot take at SoC {soc:.6} ({reason})")]
     StrategyChoseInfeasible {
         /// Step index.
         step: usize,

@@ -753,6 +753,14 @@ fn pmp(a: &PmpArgs) -> Result<()> {
             );
             Err(NotOptimal.into())
         }
+        PmpStatus::StateConstrained { steps } => {
+            eprintln!(
+                "error: the path rides a SoC limit for {steps} steps, where the co-state of the \
+                 state-constrained problem jumps: this constant-co-state result is not the \
+                 optimum; compare with `emsbench dp`"
+            );
+            Err(NotOptimal.into())
+        }
         PmpStatus::IterationLimit => {
             eprintln!(
                 "error: the shooting used its {} simulations before SoC_N met the target \

@@ -286,6 +286,9 @@ pub enum CaseStatus {
     IterationLimit,
     /// PMP: converged, but the final SoC misses the target's tolerance.
     TargetMissed,
+    /// PMP: the path rides a SoC limit, where a constant co-state is not the
+    /// optimum.
+    StateConstrained,
 }
 
 impl CaseStatus {
@@ -299,6 +302,7 @@ impl CaseStatus {
             CaseStatus::Unreachable => "unreachable",
             CaseStatus::IterationLimit => "iteration_limit",
             CaseStatus::TargetMissed => "target_missed",
+            CaseStatus::StateConstrained => "state_constrained",
         }
     }
 
@@ -314,6 +318,7 @@ impl CaseStatus {
             solver::PmpStatus::Unreachable { .. } => CaseStatus::Unreachable,
             solver::PmpStatus::IterationLimit => CaseStatus::IterationLimit,
             solver::PmpStatus::TargetMissed { .. } => CaseStatus::TargetMissed,
+            solver::PmpStatus::StateConstrained { .. } => CaseStatus::StateConstrained,
         }
     }
 }

@@ -186,6 +186,11 @@ fn pmp_meets_the_target_and_the_dp_on_cycles_unlike_the_trips() {
     }
     let mut active = 0;
     for o in &outcomes {
+        // Riding the lower SoC limit (the cruise drains to it before charging)
+        // is said, not called optimal.
+        if let PmpStatus::StateConstrained { .. } = o.status {
+            continue;
+        }
         assert!(
             o.status.is_optimal(),
             "{}: status {}",
@@ -269,4 +274,82 @@ fn the_status_says_whether_the_target_was_met() {
     assert_eq!(sol.status, PmpStatus::Optimal);
     assert!((0.0..=PmpSettings::default().soc_tolerance).contains(&sol.soc_residual));
     assert!(sol.switch_step.is_some(), "hwfet*4 needs the splice");
+}
+
+/// A climb of up to 10 % over half an hour at 40 km/h, then the descent: at
+/// `s0 = 0` the path drains to the lower SoC limit on the climb and regenerates
+/// back above the target downhill, so the final constraint looks inactive while
+/// the state constraint binds on the way.
+fn long_climb() -> DriveCycle {
+    sampled(
+        "climb 10 %",
+        3999,
+        |t| trapezoid(t, 40.0 / 3.6, 40.0, 3999.0),
+        |t| 0.1 * (t / 600.0).sin(),
+    )
+}
+
+#[test]
+fn a_path_on_the_soc_limit_is_not_called_optimal() {
+    let model = Model::new(Vehicle::builtin());
+    let c = long_climb();
+    let tables = model.tables(&c).unwrap();
+    let sol = shoot_pmp(
+        &model,
+        &c,
+        &tables,
+        &PmpSettings::default(),
+        &SimOptions::default(),
+    )
+    .unwrap();
+    let soc_min = model.vehicle.config.battery.soc_min;
+    let on_floor = sol
+        .run
+        .trajectory
+        .samples
+        .iter()
+        .filter(|s| s.soc <= soc_min + 1e-4)
+        .count();
+    println!(
+        "steep hills: {} with {on_floor} samples on the floor",
+        sol.status.as_str()
+    );
+    assert!(on_floor > 0, "the test cycle must reach the floor");
+    assert!(
+        matches!(sol.status, PmpStatus::StateConstrained { .. }),
+        "{}",
+        sol.status.as_str()
+    );
+    assert!(!sol.status.is_optimal());
+}
+
+/// Short steep hills (±20 %, a 10 min wavelength) at 80 km/h: low trial factors
+/// run out of battery on a climb. Those trials are the lower side of the
+/// bracket, not the end of the shooting.
+#[test]
+fn a_trial_that_runs_out_of_battery_does_not_end_the_shooting() {
+    let model = Model::new(Vehicle::builtin());
+    let c = sampled(
+        "hills±20%",
+        3999,
+        |t| trapezoid(t, 80.0 / 3.6, 40.0, 3999.0),
+        |t| 0.2 * (t / 100.0).sin(),
+    );
+    let o = compare(&model, &c, "hills ±20 %");
+    println!(
+        "hills ±20 %: pmp {:.1} g, dp {:.1} g, {}",
+        o.pmp_g,
+        o.dp_g,
+        o.status.as_str()
+    );
+    let gap = (o.pmp_g - o.dp_g) / o.dp_g;
+    if o.status.is_optimal() {
+        assert!(gap.abs() <= PMP_VS_DP, "{:+.2} %", 100.0 * gap);
+    } else {
+        assert!(
+            matches!(o.status, PmpStatus::StateConstrained { .. }),
+            "{}",
+            o.status.as_str()
+        );
+    }
 }

@@ -129,6 +129,13 @@ pub enum PmpStatus {
     /// The iteration budget ran out before the tolerance was met (the best
     /// feasible `s0` found is returned).
     IterationLimit,
+    /// The path rides a SoC limit for `steps` steps: there the co-state of the
+    /// state-constrained problem jumps, and no constant (or freely integrated)
+    /// co-state is its optimum. The run is feasible but not a reference.
+    StateConstrained {
+        /// Steps (but the first and last) within `1e-4` of a window limit.
+        steps: usize,
+    },
     /// The shooting converged on `s0`, but neither `s0` nor a splice of the paths
     /// at its two ends lands within `soc_tolerance`: `SoC_N` ends `residual` above
     /// the target, and the surplus charge was bought with fuel.
@@ -147,6 +154,7 @@ impl PmpStatus {
             PmpStatus::Unreachable { .. } => "unreachable",
             PmpStatus::IterationLimit => "iteration_limit",
             PmpStatus::TargetMissed { .. } => "target_missed",
+            PmpStatus::StateConstrained { .. } => "state_constrained",
         }
     }
 
@@ -416,9 +424,31 @@ pub fn shoot(
         history.push((s0, soc_n));
         Ok((soc_n - target, r))
     };
-    let run = |s0: f64, history: &mut Vec<(f64, f64)>| run_policy(policy(s0), history);
+    let soc_min = model.vehicle.config.battery.soc_min;
+    // A trial whose path runs out of battery at the lower limit (no control is
+    // feasible there) ends below the target: it is the lower side of the
+    // bracket, without a run to splice.
+    let run = |s0: f64, history: &mut Vec<(f64, f64)>| -> Result<Trial, SimError> {
+        match run_policy(policy(s0), history) {
+            Ok((f, r)) => Ok((f, Some(r))),
+            Err(SimError::BatteryInfeasible { soc, .. }) if soc <= soc_min + SOC_LIMIT_MARGIN => {
+                history.push((s0, soc));
+                Ok((soc - target, None))
+            }
+            Err(e) => Err(e),
+        }
+    };
     let finish = |status, s0: f64, r: SimResult, history: Vec<(f64, f64)>, switch_step| {
         let lambda0 = 0.0 - s0 * lambda_per_s(model, model.vehicle.config.battery.soc_init);
+        // Riding a SoC limit, the co-state of the state-constrained problem
+        // jumps: a constant (or freely integrated) one is not its optimum.
+        let at_limit = steps_at_limit(model, &r);
+        let status = match status {
+            PmpStatus::Optimal | PmpStatus::Inactive if at_limit > 0 => {
+                PmpStatus::StateConstrained { steps: at_limit }
+            }
+            other => other,
+        };
         PmpSolution {
             status,
             s0,
@@ -433,28 +463,42 @@ pub fn shoot(
     };
 
     let (f0, r0) = run(0.0, &mut history)?;
-    if f0 >= 0.0 {
-        return Ok(finish(PmpStatus::Inactive, 0.0, r0, history, None));
+    if let (true, Some(r0)) = (f0 >= 0.0, &r0) {
+        return Ok(finish(PmpStatus::Inactive, 0.0, r0.clone(), history, None));
     }
     // Bracket: f(lo) < 0 ≤ f(hi).
     let (mut lo, mut f_lo, mut r_lo) = (0.0, f0, r0);
     let mut hi = 1.0;
     let (mut f_hi, mut r_hi) = run(hi, &mut history)?;
-    while f_hi < 0.0 {
+    let mut r_hi = loop {
+        match r_hi {
+            Some(r) if f_hi >= 0.0 => break r,
+            _ => {}
+        }
         if hi >= settings.s_max {
-            let soc_final = r_hi.metrics.soc_final;
-            return Ok(finish(
-                PmpStatus::Unreachable { soc_final },
-                hi,
-                r_hi,
-                history,
-                None,
-            ));
+            return match r_hi {
+                Some(r) => {
+                    let soc_final = r.metrics.soc_final;
+                    Ok(finish(
+                        PmpStatus::Unreachable { soc_final },
+                        hi,
+                        r,
+                        history,
+                        None,
+                    ))
+                }
+                // Every trial ran out of battery: the car cannot follow the cycle
+                // at any equivalence factor; the last trial says where.
+                None => run_policy(policy(hi), &mut history).map(|(_, r)| {
+                    let soc_final = r.metrics.soc_final;
+                    finish(PmpStatus::Unreachable { soc_final }, hi, r, history, None)
+                }),
+            };
         }
         (lo, f_lo, r_lo) = (hi, f_hi, r_hi);
         hi = (2.0 * hi).min(settings.s_max);
         (f_hi, r_hi) = run(hi, &mut history)?;
-    }
+    };
     // Illinois regula falsi on the bracket; `w_lo`, `w_hi` are the (halved) weights.
     let (mut w_lo, mut w_hi) = (f_lo, f_hi);
     let mut side = 0i8;
@@ -473,30 +517,66 @@ pub fn shoot(
         if !(c > lo + 0.01 * width && c < hi - 0.01 * width) {
             c = 0.5 * (lo + hi);
         }
-        let (fc, rc) = run(c, &mut history)?;
-        if fc >= 0.0 {
-            (hi, f_hi, w_hi, r_hi) = (c, fc, fc, rc);
-            if side == 1 {
-                w_lo *= 0.5;
+        match run(c, &mut history)? {
+            (fc, Some(rc)) if fc >= 0.0 => {
+                (hi, f_hi, w_hi, r_hi) = (c, fc, fc, rc);
+                if side == 1 {
+                    w_lo *= 0.5;
+                }
+                side = 1;
             }
-            side = 1;
-        } else {
-            (lo, w_lo, r_lo) = (c, fc, rc);
-            if side == -1 {
-                w_hi *= 0.5;
+            (fc, rc) => {
+                (lo, w_lo, r_lo) = (c, fc, rc);
+                if side == -1 {
+                    w_hi *= 0.5;
+                }
+                side = -1;
             }
-            side = -1;
         }
     }
-    let (residual, r, at) = splice(model, tables, tol, &r_lo, (f_hi, r_hi), |p| {
-        run_policy(policy(hi).with_splice(p), &mut history)
-    })?;
-    let status = if residual <= tol {
-        PmpStatus::Optimal
-    } else {
+    let (residual, r, at) = match &r_lo {
+        Some(r_lo) => splice(model, tables, tol, r_lo, (f_hi, r_hi), |p| {
+            run_policy(policy(hi).with_splice(p), &mut history)
+        })?,
+        // The lower end ran out of battery: no path to splice; trim the upper
+        // end's surplus alone.
+        None => {
+            let (f, r) = trim(model, tables, tol, f_hi, r_hi, &mut |p| {
+                run_policy(policy(hi).with_splice(p), &mut history)
+            })?;
+            (f, r, None)
+        }
+    };
+    // The splice stands on two paths that tie in the Hamiltonian; a lower end
+    // that rides the SoC limit (or runs out of battery there) does not tie, its
+    // SoC_N is held up by the state constraint, and the splice proves nothing.
+    let lo_at_limit = r_lo.as_ref().map_or(1, |r| steps_at_limit(model, r));
+    let status = if residual > tol {
         PmpStatus::TargetMissed { residual }
+    } else if at.is_some() && lo_at_limit > 0 {
+        PmpStatus::StateConstrained { steps: lo_at_limit }
+    } else {
+        PmpStatus::Optimal
     };
     Ok(finish(status, hi, r, history, at))
+}
+
+/// A trial of the shooting: `SoC_N − target` and the run, `None` when the path
+/// ran out of battery at the lower limit.
+type Trial = (f64, Option<SimResult>);
+
+/// Steps of the run, but the first and the last sample, whose SoC lies within
+/// [`SOC_LIMIT_MARGIN`] of the battery's window limits.
+fn steps_at_limit(model: &Model, r: &SimResult) -> usize {
+    let b = &model.vehicle.config.battery;
+    let samples = &r.trajectory.samples;
+    let inner = samples
+        .get(1..samples.len().saturating_sub(1))
+        .unwrap_or(&[]);
+    inner
+        .iter()
+        .filter(|s| s.soc <= b.soc_min + SOC_LIMIT_MARGIN || s.soc >= b.soc_max - SOC_LIMIT_MARGIN)
+        .count()
 }
 
 /// Resolves a jump of `SoC_N(s0)` by splicing the paths of the bracket's ends

@@ -30,8 +30,8 @@ impl std::fmt::Display for BatteryLimit {
                 write!(f, "discharge current {i:.1} A above its limit")
             }
             BatteryLimit::ChargeCurrent(i) => write!(f, "charge current {i:.1} A above its limit"),
-            BatteryLimit::BelowSocMin(s) => write!(f, "SoC would fall to {s:.4}, below the window"),
-            BatteryLimit::AboveSocMax(s) => write!(f, "SoC would rise to {s:.4}, above the window"),
+            BatteryLimit::BelowSocMin(s) => write!(f, "SoC would fall to {s:.6}, below the window"),
+            BatteryLimit::AboveSocMax(s) => write!(f, "SoC would rise to {s:.6}, above the window"),
         }
     }
 }
