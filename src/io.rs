@@ -22,6 +22,67 @@ pub fn temp_sibling(path: &Path, ext: &str) -> std::io::Result<std::path::PathBu
     Ok(dir.join(format!(".{name}.tmp{}-{n}{ext}", std::process::id())))
 }
 
+/// The file a write to `path` replaces: `path` itself, or the file a symbolic
+/// link there names (followed through chains of links); an existing target that
+/// is not a regular file is an error.
+fn resolve_target(path: &Path) -> std::io::Result<std::path::PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let target = std::fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) if target.is_relative() => dir.join(target),
+                    _ => target,
+                };
+            }
+            Ok(m) if !m.is_file() => {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    format!(
+                        "{} exists and is not a regular file (a device, directory or pipe); \
+                         give a file name",
+                        p.display()
+                    ),
+                ))
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("{}: too many levels of symbolic links", path.display()),
+    ))
+}
+
+/// Reads a text file of at most `max_bytes`: a path that is not a regular file
+/// (a directory, a device such as `/dev/zero`) or a larger file is an error, not
+/// an unbounded read.
+pub fn read_text(path: &Path, max_bytes: u64) -> std::io::Result<String> {
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    if meta.len() > max_bytes {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "{} bytes, more than the {max_bytes} this input may have",
+                meta.len()
+            ),
+        ));
+    }
+    let mut text = String::new();
+    use std::io::Read;
+    std::fs::File::open(path)?
+        .take(max_bytes + 1)
+        .read_to_string(&mut text)?;
+    Ok(text)
+}
+
 /// Renames the finished temporary file `tmp` over `path`; removes `tmp` if that
 /// fails.
 pub fn commit_temp(tmp: &Path, path: &Path) -> std::io::Result<()> {
@@ -37,7 +98,13 @@ pub fn commit_temp(tmp: &Path, path: &Path) -> std::io::Result<()> {
 /// existing file through a hidden temporary name and a rename). Elsewhere, or on a
 /// file system without unnamed files, a hidden temporary file is renamed over the
 /// target.
+///
+/// A symbolic link is followed (the file it names is replaced, the link kept);
+/// a target that exists but is not a regular file (`/dev/null`, a directory, a
+/// pipe) is refused rather than replaced.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let resolved = resolve_target(path)?;
+    let path = resolved.as_path();
     #[cfg(target_os = "linux")]
     if let Some(done) = unnamed::write(path, bytes)? {
         return Ok(done);

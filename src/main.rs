@@ -402,7 +402,7 @@ fn cycles(json: bool) -> Result<()> {
 fn load_settings(path: Option<&Path>) -> Result<StrategySettings> {
     Ok(match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
+            let text = emsbench::io::read_text(p, emsbench::limits::MAX_TEXT_INPUT_BYTES)
                 .with_context(|| format!("cannot read {}", p.display()))?;
             StrategySettings::from_toml(&text, &p.display().to_string())
                 .map_err(anyhow::Error::msg)?
@@ -566,7 +566,7 @@ fn dp(a: &DpArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let (problem, native) = match (&a.problem, &a.cycle) {
         (Some(path), _) => {
-            let text = std::fs::read_to_string(path)
+            let text = emsbench::io::read_text(path, emsbench::limits::MAX_PROBLEM_BYTES)
                 .with_context(|| format!("cannot read {}", path.display()))?;
             let mut p = Problem::from_json(&text, &path.display().to_string())?;
             if let Some(step) = a.soc_step {
@@ -739,35 +739,23 @@ fn pmp(a: &PmpArgs) -> Result<()> {
     match sol.status {
         PmpStatus::Optimal | PmpStatus::Inactive => Ok(()),
         PmpStatus::Unreachable { soc_final } => {
-            eprintln!(
-                "error: no s0 up to {} reaches the SoC target {:.3}: at that s0 the trip ends at {soc_final:.4}",
-                settings.s_max, m.soc_target
-            );
-            Err(Infeasible.into())
+            Err(Exit2(format!("no s0 up to {} reaches the SoC target {:.3}: at that s0 the trip ends at {soc_final:.4}",
+                settings.s_max, m.soc_target)).into())
         }
         PmpStatus::TargetMissed { residual } => {
-            eprintln!(
-                "error: the shooting converged on s0 = {:.6}, but SoC_N ends {residual:.5} above the \
+            Err(Exit2(format!("the shooting converged on s0 = {:.6}, but SoC_N ends {residual:.5} above the \
                  target (tolerance {:.0e}): the result is not the optimum; compare with `emsbench dp`",
-                sol.s0, settings.soc_tolerance
-            );
-            Err(NotOptimal.into())
+                sol.s0, settings.soc_tolerance)).into())
         }
         PmpStatus::StateConstrained { steps } => {
-            eprintln!(
-                "error: the path rides a SoC limit for {steps} steps, where the co-state of the \
+            Err(Exit2(format!("the path rides a SoC limit for {steps} steps, where the co-state of the \
                  state-constrained problem jumps: this constant-co-state result is not the \
-                 optimum; compare with `emsbench dp`"
-            );
-            Err(NotOptimal.into())
+                 optimum; compare with `emsbench dp`")).into())
         }
         PmpStatus::IterationLimit => {
-            eprintln!(
-                "error: the shooting used its {} simulations before SoC_N met the target \
+            Err(Exit2(format!("the shooting used its {} simulations before SoC_N met the target \
                  (SoC_N − target = {:+.5}): the result is not the optimum",
-                settings.max_iterations, sol.soc_residual
-            );
-            Err(NotOptimal.into())
+                settings.max_iterations, sol.soc_residual)).into())
         }
     }
 }
@@ -1034,8 +1022,7 @@ fn convex(a: &ConvexArgs) -> Result<()> {
     warn_grid_tolerance(a.soc_step);
     let dp = solver::solve_dp(&p, &dp_settings, &|_| {})?;
     if let DpStatus::Infeasible { step, reason, .. } = &dp.status {
-        eprintln!("error: the DP is infeasible at step {step}: {reason}");
-        return Err(Infeasible.into());
+        return Err(Exit2(format!("the DP is infeasible at step {step}: {reason}")).into());
     }
     let schedule = if a.schedule == "dp" {
         Schedule::from_dp(&dp, &tables).map_err(anyhow::Error::msg)?
@@ -1147,14 +1134,19 @@ fn convex(a: &ConvexArgs) -> Result<()> {
         write_atomic(path, trajectory_csv(&run.trajectory).as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    if cc.status == emsbench::convex::socp::ConvexStatus::Infeasible {
-        eprintln!(
-            "error: the convex programme is infeasible on the {} schedule (it cannot meet the SoC target or window)",
+    match cc.status {
+        emsbench::convex::socp::ConvexStatus::Solved => Ok(()),
+        emsbench::convex::socp::ConvexStatus::Infeasible => Err(Exit2(format!(
+            "the convex programme is infeasible on the {} schedule (it cannot meet the SoC target or window)",
             cc.schedule
-        );
-        return Err(Infeasible.into());
+        ))
+        .into()),
+        emsbench::convex::socp::ConvexStatus::NumericalError => Err(Exit2(format!(
+            "clarabel ended without a solution ({}) on the {} schedule: the figures above are not an optimum",
+            cc.solver_status, cc.schedule
+        ))
+        .into()),
     }
-    Ok(())
 }
 
 fn scaling(out: &Path, repeats: usize) -> Result<()> {
@@ -1205,7 +1197,11 @@ fn bench_history(
         tolerance.is_finite() && tolerance >= 0.0,
         "--tolerance must be a non-negative fraction (0.10 = 10 %), got {tolerance}"
     );
-    let since = std::time::UNIX_EPOCH + std::time::Duration::from_secs(since);
+    let since = std::time::UNIX_EPOCH
+        .checked_add(std::time::Duration::from_secs(since))
+        .with_context(|| {
+            format!("--since {since}: not a time this system can represent (seconds since 1970)")
+        })?;
     let results = history::collect(criterion, since)?;
     let machine = Machine::this();
     let date = utc_stamp(std::time::SystemTime::now());
@@ -1299,11 +1295,12 @@ struct CasesFailed(usize);
 #[error("the problem is infeasible (see the reason above)")]
 struct Infeasible;
 
-/// Marker error: the solver ended without the optimum (exit status 2, the
-/// reason printed and the files written).
+/// An outcome that is not an error of the input but not a result either (an
+/// infeasible problem, a solver that ended without the optimum): its message, and
+/// exit status 2 after the files are written.
 #[derive(Debug, thiserror::Error)]
-#[error("no optimum: the result is written, but it is not a reference (see the reason above)")]
-struct NotOptimal;
+#[error("{0}")]
+struct Exit2(String);
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -1367,7 +1364,13 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // `--soc-step -1` is a value (refused with its range), not an unknown flag.
+    let command = <Cli as clap::CommandFactory>::command()
+        .mut_subcommands(|c| c.allow_negative_numbers(true));
+    let cli = match <Cli as clap::FromArgMatches>::from_arg_matches(&command.get_matches()) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.is::<Interrupted>() => {
@@ -1378,7 +1381,7 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::from(3)
         }
-        Err(e) if e.is::<Infeasible>() || e.is::<NotOptimal>() || e.is::<CasesFailed>() => {
+        Err(e) if e.is::<Infeasible>() || e.is::<Exit2>() || e.is::<CasesFailed>() => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }

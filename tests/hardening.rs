@@ -311,3 +311,146 @@ fn the_library_keeps_its_invariants() {
         "{file}"
     );
 }
+
+#[test]
+fn outputs_follow_links_and_never_replace_what_is_not_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    // A directory where the output should go: refused, left as it is.
+    let d = dir.path().join("out.json");
+    std::fs::create_dir(&d).unwrap();
+    fails_with(
+        &["export", "--cycle", "nedc", "-o", d.to_str().unwrap()],
+        "not a regular file",
+    );
+    assert!(d.is_dir());
+    // A symbolic link: the file it names is written, the link stays a link.
+    let real = dir.path().join("real.json");
+    std::fs::write(&real, "old").unwrap();
+    let link = dir.path().join("link.json");
+    std::os::unix::fs::symlink("real.json", &link).unwrap();
+    let out = emsbench(&[
+        "dp",
+        "--cycle",
+        "nedc",
+        "--soc-step",
+        "0.01",
+        "--json",
+        link.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&real).unwrap()).unwrap();
+    assert_eq!(v["status"], "optimal");
+}
+
+#[test]
+fn inputs_are_read_within_a_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    // A problem "file" that is a directory, and one larger than any problem.
+    fails_with(
+        &["dp", "--problem", dir.path().to_str().unwrap()],
+        "not a regular file",
+    );
+    let huge = dir.path().join("huge.json");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(5 << 30)
+        .unwrap();
+    fails_with(
+        &["dp", "--problem", huge.to_str().unwrap()],
+        "more than the",
+    );
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--strategy",
+            "rule-cdcs",
+            "--vehicle",
+            dir.path().to_str().unwrap(),
+        ],
+        "not a regular file",
+    );
+}
+
+#[test]
+fn every_numeric_vehicle_field_refuses_nan() {
+    let base: toml::Table = toml::from_str(&VehicleConfig::builtin().to_toml()).unwrap();
+    let mut checked = 0;
+    for (section, value) in &base {
+        let Some(table) = value.as_table() else {
+            continue;
+        };
+        for (key, v) in table {
+            if !(v.is_float() || v.is_integer()) {
+                continue;
+            }
+            let mut t = base.clone();
+            t.get_mut(section)
+                .and_then(|s| s.as_table_mut())
+                .unwrap()
+                .insert(key.clone(), toml::Value::Float(f64::NAN));
+            let text = toml::to_string(&t).unwrap();
+            let r = VehicleConfig::from_toml(&text, "nan.toml");
+            assert!(r.is_err(), "{section}.{key} = nan was accepted");
+            checked += 1;
+        }
+    }
+    assert!(checked > 40, "{checked} fields");
+}
+
+#[test]
+fn command_line_odds_and_ends_end_in_one_line() {
+    // A negative number after a space is a value, refused with its range.
+    fails_with(
+        &["dp", "--cycle", "udds", "--soc-step", "-1"],
+        "--soc-step must be",
+    );
+    fails_with(&["sweep", "--soc-start", "-1"], "--soc-start must be");
+    // A time past what the system can represent.
+    fails_with(
+        &[
+            "bench-history",
+            "--since",
+            "18446744073709551615",
+            "--criterion",
+            "/nonexistent",
+            "--out",
+            "/tmp/x",
+        ],
+        "--since",
+    );
+    // A settings file with a misspelt key: the parser's diagnostic on one line.
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("s.toml");
+    std::fs::write(&s, "[ecms]\ns_sustan = 2.0\n").unwrap();
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--strategy",
+            "ecms-blended",
+            "--settings",
+            s.to_str().unwrap(),
+        ],
+        "s_sustan",
+    );
+    // A PMP that cannot reach the target says so once.
+    let v = dir.path().join("v.toml");
+    let text = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
+    std::fs::write(&v, text.replace("soc_final = 0.20", "soc_final = 0.95")).unwrap();
+    fails_with(
+        &["pmp", "--cycle", "wltc3b", "--vehicle", v.to_str().unwrap()],
+        "reaches the SoC target",
+    );
+}

@@ -168,6 +168,16 @@ pub fn parse_csv<R: Read>(reader: R, file: &str) -> Result<DriveCycle, CycleErro
                 });
             }
         }
+        // Refused as soon as the file is longer than any cycle may be, before
+        // the rest is read.
+        if time_s.len() > super::MAX_STEPS {
+            return Err(CycleError::TooLong {
+                name: file.to_string(),
+                steps: time_s.len(),
+                max: super::MAX_STEPS,
+                days: super::MAX_STEPS as f64 / 86_400.0,
+            });
+        }
         time_s.push(t);
         speed_mps.push(v);
         grade.push(g);

@@ -31,7 +31,13 @@ impl StrategySettings {
     pub fn from_toml(text: &str, file: &str) -> Result<Self, StrategyError> {
         let s: StrategySettings = toml::from_str(text).map_err(|e| StrategyError::Parse {
             file: file.to_string(),
-            message: e.to_string(),
+            // The parser's diagnostic spans lines (a caret under the key): one
+            // line, with the position it names.
+            message: e
+                .to_string()
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" "),
         })?;
         s.validate().map_err(|e| match e {
             StrategyError::Invalid { field, .. } => StrategyError::Invalid {

@@ -201,10 +201,13 @@ impl VehicleConfig {
 
     /// Reads, parses and validates a vehicle file.
     pub fn load(path: &std::path::Path) -> Result<Self, VehicleError> {
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            crate::io::read_text(path, crate::limits::MAX_TEXT_INPUT_BYTES).map_err(|source| {
+                VehicleError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -326,6 +329,7 @@ impl VehicleConfig {
         v.efficiency("gearbox.gearbox_efficiency", g.gearbox_efficiency)?;
         v.efficiency("gearbox.final_drive_efficiency", g.final_drive_efficiency)?;
         v.positive("gearbox.shift_low_rpm", g.shift_low_rpm)?;
+        v.finite("gearbox.shift_high_rpm", g.shift_high_rpm)?;
         if g.shift_high_rpm < g.shift_low_rpm || g.shift_high_rpm > e.max_speed_rpm {
             return Err(v.invalid(
                 "gearbox.shift_high_rpm",
