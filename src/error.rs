@@ -80,6 +80,12 @@ pub enum CycleError {
         /// The path.
         path: String,
     },
+    /// A name that is both a built-in cycle and a file in the working directory.
+    #[error("`{name}` is both a built-in cycle and a file here: write `./{name}` for the file, or rename it, to say which")]
+    Ambiguous {
+        /// The name.
+        name: String,
+    },
     /// A composition's repeat count is not a whole number ≥ 1.
     #[error("`{spec}`: the repeat count `{count}` of `{part}` must be a whole number ≥ 1 (as in `nedc*8`)")]
     BadRepeat {

@@ -7,7 +7,7 @@
 
 /// A setting outside its range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{setting} must {rule}, got {value}{hint}")]
+#[error("{setting} must {rule}, got {}{hint}", shown(*.value))]
 pub struct RangeError {
     /// The setting, as the user wrote it (`--soc-step`, `soc_start`).
     pub setting: String,
@@ -17,6 +17,15 @@ pub struct RangeError {
     pub value: f64,
     /// What to do instead (empty, or starting with "; ").
     pub hint: String,
+}
+
+/// A value as a person reads it: no 300-digit integers.
+fn shown(x: f64) -> String {
+    if x != 0.0 && (x.abs() >= 1e9 || x.abs() < 1e-6) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
+    }
 }
 
 fn range_error(setting: &str, rule: String, value: f64, hint: &str) -> RangeError {
@@ -105,7 +114,8 @@ pub fn check_s_range(s_min: f64, s_max: f64, s_step: f64) -> Result<usize, Range
         return Err(range_error(
             "--s-step",
             format!(
-                "give at most {MAX_SWEEP_POINTS} points over [{s_min}, {s_max}] (this step gives {count:.0}, one simulation each)"
+                "give at most {MAX_SWEEP_POINTS} points over [{s_min}, {s_max}] (this step gives {}, one simulation each)",
+                shown(count)
             ),
             s_step,
             "; use a coarser step",
@@ -173,7 +183,7 @@ pub fn human_bytes(bytes: u64) -> String {
 
 /// `--max-memory` in GB to bytes: finite and positive.
 pub fn max_memory_bytes(gb: f64) -> Result<u64, RangeError> {
-    if gb.is_finite() && gb > 0.0 && gb <= 1e6 {
+    if gb.is_finite() && (1e-6..=1e6).contains(&gb) {
         return Ok((gb * 1e9) as u64);
     }
     Err(range_error(

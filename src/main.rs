@@ -458,10 +458,15 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     let settings = load_settings(a.settings.as_deref())?;
     if let Some(km) = a.trip_km {
         anyhow::ensure!(
-            km.is_finite() && km > 0.0,
-            "--trip-km must be a positive number of kilometres, got {km}"
+            km.is_finite() && km > 0.0 && km <= 1e6,
+            "--trip-km must be a positive number of kilometres up to 1e6, got {km}"
         );
     }
+    anyhow::ensure!(
+        a.s.is_none() || a.strategy == "ecms-const",
+        "--s is the factor of ecms-const; `{}` takes its factors from --settings",
+        a.strategy
+    );
     let opts = SimOptions {
         estimated_distance_m: a.trip_km.map(|km| km * 1e3),
         ..SimOptions::default()
@@ -1196,6 +1201,16 @@ fn bench_history(
     anyhow::ensure!(
         tolerance.is_finite() && tolerance >= 0.0,
         "--tolerance must be a non-negative fraction (0.10 = 10 %), got {tolerance}"
+    );
+    // The commit names a file of the history: no path, no hidden name.
+    anyhow::ensure!(
+        !commit.is_empty()
+            && commit.len() <= 64
+            && !commit.starts_with('.')
+            && commit
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-')),
+        "--commit must be a commit id or tag of letters, digits, `.`, `_` and `-` (at most 64), got `{commit}`"
     );
     let since = std::time::UNIX_EPOCH
         .checked_add(std::time::Duration::from_secs(since))

@@ -454,3 +454,95 @@ fn command_line_odds_and_ends_end_in_one_line() {
         "reaches the SoC target",
     );
 }
+
+#[test]
+fn more_odd_inputs_from_a_second_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    // A problem file whose numbers are out of any physical range.
+    let p = dir.path().join("p.json");
+    let out = emsbench(&[
+        "export",
+        "--cycle",
+        "nedc",
+        "--soc-step",
+        "0.01",
+        "-o",
+        p.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&p).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for (edit, expected) in [
+        ("/steps/5/t_s", "steps[5].t_s"),
+        ("/steps/5/distance_m", "steps[5].distance_m"),
+        ("/steps/5/dt_s", "steps[5].dt_s"),
+        ("/battery/voc_v/0", "battery.voc_v"),
+        ("/battery/soc_breakpoints/0", "battery.soc_breakpoints"),
+    ] {
+        let mut bad = v.clone();
+        let value = if edit.ends_with("distance_m") {
+            -5.0
+        } else {
+            1e308
+        };
+        *bad.pointer_mut(edit).unwrap() = serde_json::json!(if edit.contains("soc_breakpoints") {
+            -1e308
+        } else {
+            value
+        });
+        let f = dir.path().join("bad.json");
+        std::fs::write(&f, serde_json::to_string(&bad).unwrap()).unwrap();
+        fails_with(&["dp", "--problem", f.to_str().unwrap()], expected);
+    }
+    // A file named like a built-in cycle is not silently taken for it.
+    let shadow = dir.path().join("nedc");
+    std::fs::write(&shadow, "time_s,speed_mps\n0,0\n1,1\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_emsbench"))
+        .args(["dp", "--cycle", "nedc"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("both a built-in cycle and a file"));
+    // bench-history's commit names a file: no path in it.
+    fails_with(
+        &[
+            "bench-history",
+            "--since",
+            "0",
+            "--commit",
+            "../../escaped",
+            "--criterion",
+            d,
+            "--out",
+            d,
+        ],
+        "--commit must be",
+    );
+    // --s belongs to ecms-const; --trip-km within reason.
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--strategy",
+            "rule-cdcs",
+            "--s",
+            "2",
+        ],
+        "--s is the factor of ecms-const",
+    );
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--strategy",
+            "ecms-blended",
+            "--trip-km",
+            "1e308",
+        ],
+        "--trip-km",
+    );
+}

@@ -307,6 +307,11 @@ fn too_long(name: String, steps: usize) -> CycleError {
 fn resolve_unchecked(spec: &str) -> Result<DriveCycle, CycleError> {
     let path = std::path::Path::new(spec);
     if path.is_file() {
+        if builtin(spec).is_some() {
+            return Err(CycleError::Ambiguous {
+                name: spec.to_string(),
+            });
+        }
         return load_csv(path);
     }
     if path.is_dir() {

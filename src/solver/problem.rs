@@ -390,19 +390,21 @@ impl Problem {
             || b.soc_breakpoints
                 .windows(2)
                 .any(|w| w[1] <= w[0] || w[1].is_nan())
+            || b.soc_breakpoints.iter().any(|x| !(0.0..=1.0).contains(x))
         {
             return Err(bad(
                 "battery.soc_breakpoints",
-                "needs ≥ 2 strictly increasing values".into(),
+                "needs ≥ 2 strictly increasing values in [0, 1]".into(),
             ));
         }
-        for (field, t) in [
-            ("battery.voc_v", &b.voc_v),
-            ("battery.r_discharge_ohm", &b.r_discharge_ohm),
-            ("battery.r_charge_ohm", &b.r_charge_ohm),
+        // Physical ranges: a pack of at most 10 kV and 1 kΩ.
+        for (field, t, max) in [
+            ("battery.voc_v", &b.voc_v, 1e4),
+            ("battery.r_discharge_ohm", &b.r_discharge_ohm, 1e3),
+            ("battery.r_charge_ohm", &b.r_charge_ohm, 1e3),
         ] {
-            if t.len() != n || t.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-                return Err(bad(field, format!("needs {n} positive values")));
+            if t.len() != n || t.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x <= max)) {
+                return Err(bad(field, format!("needs {n} positive values up to {max}")));
             }
         }
         for (field, x) in [
@@ -438,8 +440,20 @@ impl Problem {
                     format!("{m} candidates exceed {}", u16::MAX),
                 ));
             }
-            if !(st.dt_s.is_finite() && st.dt_s > 0.0) {
-                return Err(bad(&field("dt_s"), "must be > 0".into()));
+            // At most a day per step, a time within 10⁹ s, a distance of at most
+            // 1000 km per step: beyond these a value is a typo, and the DP's
+            // arithmetic would overflow.
+            if !(st.dt_s.is_finite() && st.dt_s > 0.0 && st.dt_s <= 86_400.0) {
+                return Err(bad(&field("dt_s"), "must be in (0, 86400] s".into()));
+            }
+            if !(st.t_s.is_finite() && st.t_s.abs() <= 1e9) {
+                return Err(bad(
+                    &field("t_s"),
+                    "must be a finite time within 1e9 s".into(),
+                ));
+            }
+            if !(st.distance_m.is_finite() && (0.0..=1e6).contains(&st.distance_m)) {
+                return Err(bad(&field("distance_m"), "must be in [0, 1e6] m".into()));
             }
             if st.fuel_g.iter().chain(&st.power_w).any(|x| !x.is_finite())
                 || st.fuel_g.iter().any(|&x| x < 0.0)
