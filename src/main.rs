@@ -765,29 +765,6 @@ fn pmp(a: &PmpArgs) -> Result<()> {
     }
 }
 
-/// UTC date and time of `t` as `YYYYMMDDTHHMMSSZ` (civil-from-days, Hinnant).
-fn utc_stamp(t: std::time::SystemTime) -> String {
-    let secs = t
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
 fn run_benchmark(a: &RunArgs) -> Result<()> {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
@@ -845,29 +822,13 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
     registry
         .check(&strategies)
         .map_err(|e| anyhow::anyhow!("--strategies: {e}"))?;
-    let stamp = utc_stamp(std::time::SystemTime::now());
+    let stamp = emsbench::results::utc_stamp(std::time::SystemTime::now());
     let default_out = a.out.is_none();
     let out = match &a.out {
         Some(d) => d.clone(),
-        None => {
-            let mut d = PathBuf::from("results").join(&stamp);
-            let mut n = 2;
-            while d.exists() {
-                d = PathBuf::from("results").join(format!("{stamp}-{n}"));
-                n += 1;
-            }
-            d
-        }
+        None => emsbench::results::new_run_dir(Path::new("results"), &stamp),
     };
-    if out.join("run.json").exists() || out.join("summary.json").exists() {
-        anyhow::bail!(
-            "{} already holds a run; pass another --out or remove it (runs are never mixed)",
-            out.display()
-        );
-    }
-    let traj_dir = out.join("trajectories");
-    std::fs::create_dir_all(&traj_dir)
-        .with_context(|| format!("cannot create {}", traj_dir.display()))?;
+    emsbench::results::prepare_dir(&out)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = Arc::clone(&stop);
@@ -944,12 +905,7 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
     let rows: Vec<&emsbench::run::Row> = output.cases.iter().map(|c| &c.row).collect();
     bar.finish_and_clear();
     if default_out {
-        let latest = PathBuf::from("results").join("latest");
-        let _ = std::fs::remove_file(&latest);
-        #[cfg(unix)]
-        if let Some(name) = out.file_name() {
-            let _ = std::os::unix::fs::symlink(name, &latest);
-        }
+        emsbench::results::link_latest(&out);
     }
     let failed: Vec<&&emsbench::run::Row> = rows.iter().filter(|r| !r.status.is_ok()).collect();
     println!(
@@ -1219,7 +1175,7 @@ fn bench_history(
         })?;
     let results = history::collect(criterion, since)?;
     let machine = Machine::this();
-    let date = utc_stamp(std::time::SystemTime::now());
+    let date = emsbench::results::utc_stamp(std::time::SystemTime::now());
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let run_file = out.join(format!("{date}-{commit}.json"));
     let doc = serde_json::json!({

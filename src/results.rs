@@ -46,6 +46,12 @@ pub enum ResultsError {
     /// The report could not be written.
     #[error("cannot write the report: {0}")]
     Report(#[from] ReportError),
+    /// The directory holds a run already.
+    #[error("{} already holds a run; pass another --out or remove it (runs are never mixed)", .dir.display())]
+    Occupied {
+        /// The directory.
+        dir: PathBuf,
+    },
 }
 
 /// What the run record says about how the run was made.
@@ -177,4 +183,65 @@ pub fn write_results(
             sweep: output.sweep.as_ref(),
         },
     )?)
+}
+
+/// UTC date and time of `t` as `YYYYMMDDTHHMMSSZ` (civil-from-days, Hinnant).
+pub fn utc_stamp(t: std::time::SystemTime) -> String {
+    let secs = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// A fresh run directory under `base`: `base/STAMP`, or `base/STAMP-2`, … when
+/// that exists.
+pub fn new_run_dir(base: &Path, stamp: &str) -> PathBuf {
+    let mut d = base.join(stamp);
+    let mut n = 2;
+    while d.exists() {
+        d = base.join(format!("{stamp}-{n}"));
+        n += 1;
+    }
+    d
+}
+
+/// Makes `dir` (and its `trajectories/`) for a new run; a directory that holds
+/// a run already is refused (runs are never mixed).
+pub fn prepare_dir(dir: &Path) -> Result<(), ResultsError> {
+    if dir.join("run.json").exists() || dir.join("summary.json").exists() {
+        return Err(ResultsError::Occupied {
+            dir: dir.to_path_buf(),
+        });
+    }
+    let traj = dir.join("trajectories");
+    std::fs::create_dir_all(&traj).map_err(|source| ResultsError::Io { path: traj, source })
+}
+
+/// Points `latest` beside `dir` at it (a relative symbolic link; Unix), replacing
+/// the previous one. Best effort: a file system without links keeps the run.
+pub fn link_latest(dir: &Path) {
+    let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) else {
+        return;
+    };
+    let latest = parent.join("latest");
+    let _ = std::fs::remove_file(&latest);
+    #[cfg(unix)]
+    let _ = std::os::unix::fs::symlink(name, &latest);
+    #[cfg(not(unix))]
+    let _ = name;
 }
