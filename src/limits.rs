@@ -124,11 +124,11 @@ pub fn check_s_range(s_min: f64, s_max: f64, s_step: f64) -> Result<usize, Range
     Ok(count as usize)
 }
 
-/// Largest vehicle or settings file read [bytes]: 64 MB (a vehicle with every
+/// Largest vehicle or settings file read \[bytes\]: 64 MB (a vehicle with every
 /// map written out is about 1 MB).
 pub const MAX_TEXT_INPUT_BYTES: u64 = 64 << 20;
 
-/// Largest problem file read [bytes]: 4 GiB (a 10⁶-step problem is about 2 GB).
+/// Largest problem file read \[bytes\]: 4 GiB (a 10⁶-step problem is about 2 GB).
 pub const MAX_PROBLEM_BYTES: u64 = 4 << 30;
 
 /// Default memory a single solve may allocate \[bytes\]: 8 GiB, a third of this

@@ -655,7 +655,7 @@ fn dp(a: &DpArgs) -> Result<()> {
     if let Some(reason) = &r.reason {
         println!("reason           {reason}");
     }
-    if r.status == "optimal" {
+    if r.is_optimal() {
         println!("distance         {} km", f(r.distance_km, 3));
         println!(
             "fuel             {} g  (forward pass; grid cost-to-go {:.2} g)",
@@ -691,7 +691,7 @@ fn dp(a: &DpArgs) -> Result<()> {
             r.state_bytes
         );
     }
-    if r.status != "optimal" {
+    if !r.is_optimal() {
         return Err(Infeasible.into());
     }
     Ok(())

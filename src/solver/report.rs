@@ -89,6 +89,11 @@ pub fn peak_memory_mb() -> Option<f64> {
 }
 
 impl DpReport {
+    /// Whether the DP found the optimum.
+    pub fn is_optimal(&self) -> bool {
+        self.status == "optimal"
+    }
+
     /// The record of `sol` on `problem`, with its replay where there is one;
     /// `None` when the solution's path is not one of the problem's.
     pub fn new(
@@ -110,7 +115,7 @@ impl DpReport {
                 Some(*step),
             ),
         };
-        let optimal = status == "optimal";
+        let optimal = sol.status == DpStatus::Optimal;
         let some = |x: f64| optimal.then_some(x);
         let mut r = DpReport {
             cycle: problem.cycle.clone(),
