@@ -259,12 +259,14 @@ pub enum StrategyError {
         message: String,
     },
     /// A setting is out of its range.
-    #[error("{file}invalid `{field}`: out of range (see `emsbench settings` for the defaults and their units)")]
+    #[error("{file}invalid `{field}` = {value}: out of range (see `emsbench settings` for the defaults and their units)")]
     Invalid {
         /// The file and `": "`, or empty for settings made in code.
         file: String,
         /// The setting's dotted name (`ecms.s_max`).
         field: String,
+        /// The value given.
+        value: f64,
     },
     /// No strategy of that name.
     #[error("unknown strategy `{name}`; available: {available}")]

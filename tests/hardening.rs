@@ -520,6 +520,21 @@ fn more_odd_inputs_from_a_second_reading() {
         ],
         "--commit must be",
     );
+    // A settings range error names the setting that is off, with its value.
+    let st = dir.path().join("s.toml");
+    std::fs::write(&st, "[ecms]\ns_min = 20.0\n").unwrap();
+    fails_with(
+        &[
+            "simulate",
+            "--cycle",
+            "nedc",
+            "--strategy",
+            "ecms-blended",
+            "--settings",
+            st.to_str().unwrap(),
+        ],
+        "invalid `ecms.s_min` = 20",
+    );
     // --s belongs to ecms-const; --trip-km within reason.
     fails_with(
         &[

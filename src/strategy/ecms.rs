@@ -118,35 +118,55 @@ impl EcmsSettings {
         let pos = |x: f64| x.is_finite() && x > 0.0;
         let nonneg = |x: f64| x.is_finite() && x >= 0.0;
         let checks = [
-            ("ecms.s_sustain", pos(self.s_sustain)),
-            ("ecms.k_sustain", nonneg(self.k_sustain)),
-            ("ecms.s_blended", pos(self.s_blended)),
-            ("ecms.k_blended", nonneg(self.k_blended)),
-            ("ecms.s_depleting", pos(self.s_depleting)),
-            ("ecms.k_depleting", nonneg(self.k_depleting)),
-            ("ecms.s_min", nonneg(self.s_min)),
-            ("ecms.s_max", pos(self.s_max) && self.s_max > self.s_min),
+            ("ecms.s_sustain", self.s_sustain, pos(self.s_sustain)),
+            ("ecms.k_sustain", self.k_sustain, nonneg(self.k_sustain)),
+            ("ecms.s_blended", self.s_blended, pos(self.s_blended)),
+            ("ecms.k_blended", self.k_blended, nonneg(self.k_blended)),
+            ("ecms.s_depleting", self.s_depleting, pos(self.s_depleting)),
+            (
+                "ecms.k_depleting",
+                self.k_depleting,
+                nonneg(self.k_depleting),
+            ),
+            ("ecms.s_max", self.s_max, pos(self.s_max)),
+            (
+                "ecms.s_min",
+                self.s_min,
+                nonneg(self.s_min) && self.s_min < self.s_max,
+            ),
             (
                 "ecms.start_penalty_low_kw",
+                self.start_penalty_low_kw,
                 nonneg(self.start_penalty_low_kw),
             ),
             (
                 "ecms.start_penalty_high_kw",
+                self.start_penalty_high_kw,
                 nonneg(self.start_penalty_high_kw),
             ),
             (
                 "ecms.start_penalty_speed_kmh",
+                self.start_penalty_speed_kmh,
                 pos(self.start_penalty_speed_kmh),
             ),
-            ("ecms.min_on_time_s", nonneg(self.min_on_time_s)),
-            ("ecms.aecms_s_init", pos(self.aecms_s_init)),
-            ("ecms.aecms_kp", nonneg(self.aecms_kp)),
-            ("ecms.aecms_ki", nonneg(self.aecms_ki)),
+            (
+                "ecms.min_on_time_s",
+                self.min_on_time_s,
+                nonneg(self.min_on_time_s),
+            ),
+            (
+                "ecms.aecms_s_init",
+                self.aecms_s_init,
+                pos(self.aecms_s_init),
+            ),
+            ("ecms.aecms_kp", self.aecms_kp, nonneg(self.aecms_kp)),
+            ("ecms.aecms_ki", self.aecms_ki, nonneg(self.aecms_ki)),
         ];
-        match checks.iter().find(|(_, ok)| !ok) {
-            Some((field, _)) => Err(crate::error::StrategyError::Invalid {
+        match checks.iter().find(|(_, _, ok)| !ok) {
+            Some((field, value, _)) => Err(crate::error::StrategyError::Invalid {
                 file: String::new(),
                 field: field.to_string(),
+                value: *value,
             }),
             None => Ok(()),
         }

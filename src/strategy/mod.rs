@@ -40,9 +40,10 @@ impl StrategySettings {
                 .join(" "),
         })?;
         s.validate().map_err(|e| match e {
-            StrategyError::Invalid { field, .. } => StrategyError::Invalid {
+            StrategyError::Invalid { field, value, .. } => StrategyError::Invalid {
                 file: format!("{file}: "),
                 field,
+                value,
             },
             other => other,
         })?;

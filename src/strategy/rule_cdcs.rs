@@ -59,37 +59,52 @@ impl RuleCdcsSettings {
     /// Checks the ranges; the error names the field.
     pub fn validate(&self) -> Result<(), crate::error::StrategyError> {
         let checks = [
-            ("rule_cdcs.ev_max_speed_kmh", self.ev_max_speed_kmh >= 0.0),
-            ("rule_cdcs.min_on_time_s", self.min_on_time_s >= 0.0),
+            (
+                "rule_cdcs.ev_max_speed_kmh",
+                self.ev_max_speed_kmh,
+                self.ev_max_speed_kmh >= 0.0,
+            ),
+            (
+                "rule_cdcs.min_on_time_s",
+                self.min_on_time_s,
+                self.min_on_time_s >= 0.0,
+            ),
             (
                 "rule_cdcs.cs_band",
+                self.cs_band,
                 self.cs_band >= 0.0 && self.cs_band < 0.5,
             ),
             (
                 "rule_cdcs.cs_charge_level",
+                self.cs_charge_level,
                 (-1.0..=0.0).contains(&self.cs_charge_level),
             ),
             (
                 "rule_cdcs.cs_ev_max_speed_kmh",
+                self.cs_ev_max_speed_kmh,
                 self.cs_ev_max_speed_kmh >= 0.0,
             ),
             (
                 "rule_cdcs.cs_ev_max_power_kw",
+                self.cs_ev_max_power_kw,
                 self.cs_ev_max_power_kw >= 0.0,
             ),
             (
                 "rule_cdcs.critical_soc",
+                self.critical_soc,
                 (0.0..1.0).contains(&self.critical_soc),
             ),
             (
                 "rule_cdcs.critical_charge_level",
+                self.critical_charge_level,
                 (-1.0..=0.0).contains(&self.critical_charge_level),
             ),
         ];
-        match checks.iter().find(|(_, ok)| !ok) {
-            Some((field, _)) => Err(crate::error::StrategyError::Invalid {
+        match checks.iter().find(|(_, _, ok)| !ok) {
+            Some((field, value, _)) => Err(crate::error::StrategyError::Invalid {
                 file: String::new(),
                 field: field.to_string(),
+                value: *value,
             }),
             None => Ok(()),
         }
