@@ -85,9 +85,10 @@ enum Command {
     /// phases, as on repeated cycles), the paths of the two ends are spliced and
     /// trimmed per step until SoC_N lands. Status: optimal (SoC_N within 1e-4 above
     /// the target), inactive (s0 = 0 already ends above the target: the trip is
-    /// within the electric range); unreachable, target_missed (SoC_N ends further
-    /// above the target) and iteration_limit exit with status 2 after writing the
-    /// files.
+    /// within the electric range); state_constrained (the path rides a SoC limit,
+    /// where a constant co-state is not the optimum), unreachable, target_missed
+    /// (SoC_N ends further above the target) and iteration_limit exit with status 2
+    /// after writing the files.
     Pmp(PmpArgs),
     /// The convex cross-check: the continuous power split on a fixed engine
     /// on/off schedule (the DP's by default) as a second-order cone programme
