@@ -52,15 +52,20 @@
 //! moves `SoC_N` from `lo`'s to `hi`'s one step's charge at a time (a phase is cut
 //! short at `K`). `K` is bisected for the first splice that meets the target, and the
 //! one step where the two neighbouring splices differ takes the candidate of least
-//! fuel that still meets it, so `SoC_N` lands within `soc_tolerance`. The splice
-//! costs at most one engine start against the Hamiltonian optimum. A spliced step
+//! fuel that still meets it, so `SoC_N` lands within `soc_tolerance`. Where the two
+//! ends tie in the Hamiltonian the splice costs at most one engine start against
+//! its optimum; where the lower end rides a SoC limit they do not tie (its `SoC_N`
+//! is held up by the state constraint) and the result says `state_constrained`.
+//! A spliced step
 //! whose candidate is not battery-feasible at the actual SoC falls back to the
 //! Hamiltonian's own choice.
 //!
 //! **Status.** `optimal` only when `SoC_N` ends within `soc_tolerance` above the
-//! target (or the constraint is inactive); a run that ends further above it is
-//! `target_missed` with the residual, and one whose budget ran out is
-//! `iteration_limit`.
+//! target (or the constraint is inactive) and the path stays off the SoC window's
+//! limits; a path that rides a limit is `state_constrained`, a run that ends
+//! further above the target `target_missed` with the residual, one whose budget
+//! ran out `iteration_limit`. A trial that runs out of battery at the lower limit
+//! is the bracket's lower side.
 
 use std::time::Instant;
 
