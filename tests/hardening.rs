@@ -495,6 +495,29 @@ fn more_odd_inputs_from_a_second_reading() {
         std::fs::write(&f, serde_json::to_string(&bad).unwrap()).unwrap();
         fails_with(&["dp", "--problem", f.to_str().unwrap()], expected);
     }
+    // The DP names the step a problem fails at, and an overflow as an overflow.
+    let mut bad = v.clone();
+    let n = bad["steps"][5]["power_w"].as_array().unwrap().len();
+    bad["steps"][5]["power_w"] = serde_json::json!(vec![1e12; n]);
+    let f = dir.path().join("step5.json");
+    std::fs::write(&f, serde_json::to_string(&bad).unwrap()).unwrap();
+    let out = emsbench(&["dp", "--problem", f.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("(step 5,"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let mut bad = v.clone();
+    bad["engine_start_fuel_g"] = serde_json::json!(1e300);
+    std::fs::write(&f, serde_json::to_string(&bad).unwrap()).unwrap();
+    let out = emsbench(&["dp", "--problem", f.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("overflow"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     // A file named like a built-in cycle is not silently taken for it.
     let shadow = dir.path().join("nedc");
     std::fs::write(&shadow, "time_s,speed_mps\n0,0\n1,1\n").unwrap();

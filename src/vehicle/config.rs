@@ -281,7 +281,16 @@ impl VehicleConfig {
         }
         v.positive("engine.fuel_lhv_mj_per_kg", e.fuel_lhv_mj_per_kg)?;
         v.positive("engine.fuel_density_kg_per_l", e.fuel_density_kg_per_l)?;
-        v.non_negative("engine.start_fuel_g", e.start_fuel_g)?;
+        // Physical ranges (a start of at most 100 g of fuel; petrol and diesel
+        // hold 42–44 MJ/kg, hydrogen 120): beyond them a value is a typo.
+        v.range("engine.start_fuel_g", e.start_fuel_g, 0.0, 100.0)?;
+        v.range(
+            "engine.fuel_lhv_mj_per_kg",
+            e.fuel_lhv_mj_per_kg,
+            1.0,
+            200.0,
+        )?;
+        v.range("engine.displacement_l", e.displacement_l, 0.01, 100.0)?;
         v.positive("engine.map_speed_step_rpm", e.map_speed_step_rpm)?;
         v.positive("engine.map_torque_step_nm", e.map_torque_step_nm)?;
         if e.fuel_map.is_none() {

@@ -38,17 +38,26 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
         fuel_g: 0.0,
     };
     if cost_to_go_g == f64::INFINITY {
-        let reach = max_reachable_final_soc(p);
+        let end = (n, p.steps[n - 1].t_s + p.steps[n - 1].dt_s);
+        let ((step, time_s), reason) = match max_reachable_final_soc(p) {
+            Ok(r) if r < p.soc.final_min => (end, format!(
+                "the final SoC target {:.3} cannot be reached: from SoC_init {:.3} the most charging controls end at {r:.4}",
+                p.soc.final_min, p.soc.init
+            )),
+            Err(k) => ((k, p.steps[k].t_s), format!(
+                "no control keeps the battery within its limits at this step, even from the highest SoC reachable there ({})",
+                "every candidate's current or SoC is out of the window"
+            )),
+            Ok(_) if overflows(p) => (end, format!(
+                "the fuel figures overflow (a start fuel of {:e} g, or a candidate's fuel, beyond {OVERFLOW_G:e} g): check the fuel map and the start fuel",
+                p.engine_start_fuel_g
+            )),
+            Ok(_) => (end, "no control sequence keeps the battery within its limits over the whole cycle (the grid may be too coarse near a limit: try a finer --soc-step)".to_string()),
+        };
         sol.status = DpStatus::Infeasible {
-            step: n,
-            time_s: p.steps[n - 1].t_s + p.steps[n - 1].dt_s,
-            reason: match reach {
-                Some(r) if r < p.soc.final_min => format!(
-                    "the final SoC target {:.3} cannot be reached: from SoC_init {:.3} the most charging controls end at {r:.4}",
-                    p.soc.final_min, p.soc.init
-                ),
-                _ => "no control sequence keeps the battery within its limits over the whole cycle".to_string(),
-            },
+            step,
+            time_s,
+            reason,
         };
         sol.forward_s = t1.elapsed().as_secs_f64();
         return sol;
@@ -111,17 +120,28 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
 }
 
 /// Final SoC of the most-charging feasible control at every step from SoC_init,
-/// or `None` if even that path breaks a limit.
-pub(super) fn max_reachable_final_soc(p: &Problem) -> Option<f64> {
+/// or the step where even that path has no feasible control.
+pub(super) fn max_reachable_final_soc(p: &Problem) -> Result<f64, usize> {
     let mut s = p.soc.init;
-    for st in &p.steps {
-        let next = (0..st.len())
+    for (k, st) in p.steps.iter().enumerate() {
+        s = (0..st.len())
             .filter_map(|c| p.battery.step(s, st.power_w[c], st.dt_s).ok())
             .map(|b| b.soc_next)
-            .max_by(f64::total_cmp)?;
-        s = next;
+            .max_by(f64::total_cmp)
+            .ok_or(k)?;
     }
-    Some(s)
+    Ok(s)
+}
+
+/// A fuel figure this large makes the cost-to-go overflow to `+∞` over a cycle.
+const OVERFLOW_G: f64 = 1e290;
+
+/// Whether the start fuel or any candidate's fuel is large enough to overflow.
+fn overflows(p: &Problem) -> bool {
+    p.engine_start_fuel_g > OVERFLOW_G
+        || p.steps
+            .iter()
+            .any(|st| st.fuel_g.iter().any(|&f| f > OVERFLOW_G))
 }
 
 /// The metrics of a DP path, from the problem's data alone (so that they exist
