@@ -128,6 +128,34 @@ pub enum CycleError {
         /// Time on the previous row.
         previous_s: f64,
     },
+    /// A time or speed beyond what any drive cycle has.
+    #[error("{file}:{line}: {what} {value} is beyond {limit} (a cycle's times are within 1e9 s, its speeds below 150 m/s = 540 km/h)")]
+    OutOfRange {
+        /// The file.
+        file: String,
+        /// 1-based line number.
+        line: u64,
+        /// `time` or `speed`.
+        what: &'static str,
+        /// The value.
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
+    /// Two samples closer in time than a cycle can resolve.
+    #[error("{file}:{line}: time {time_s} s follows the previous row ({previous_s} s) by less than {min_dt_s} s; samples must be at least that far apart")]
+    TimeStepTooShort {
+        /// The file.
+        file: String,
+        /// 1-based line number.
+        line: u64,
+        /// Time on this row.
+        time_s: f64,
+        /// Time on the previous row.
+        previous_s: f64,
+        /// The shortest step.
+        min_dt_s: f64,
+    },
     /// A grade is outside what a road can have.
     #[error("{file}:{line}: grade {value} is outside [-0.5, 0.5] (grade is rise over run, e.g. 0.05 for 5 %)")]
     GradeOutOfRange {

@@ -276,6 +276,20 @@ fn the_library_keeps_its_invariants() {
         Err(CycleError::InvalidEstimate { .. })
     ));
     assert!(nedc.clone().with_estimate_m(-1.0).is_err());
+    // Found by the fuzzer: a step of 1e-300 s made an infinite acceleration. Steps
+    // under 1 ms, speeds over 540 km/h and times beyond 1e9 s are refused.
+    assert!(matches!(
+        DriveCycle::new("tiny", vec![0.0, 1e-300, 1.0], vec![0.0, 1.0, 0.0], None),
+        Err(CycleError::TimeStepTooShort { .. })
+    ));
+    assert!(matches!(
+        DriveCycle::new("fast", vec![0.0, 1.0], vec![0.0, 1e306], None),
+        Err(CycleError::OutOfRange { what: "speed", .. })
+    ));
+    assert!(matches!(
+        DriveCycle::new("long", vec![0.0, 1e300], vec![0.0, 0.0], None),
+        Err(CycleError::OutOfRange { what: "time", .. })
+    ));
     assert!(matches!(nedc.repeat(2000), Err(CycleError::TooLong { .. })));
     // A DP path replayed on another problem is `None`, not candidate 0.
     let model = Model::new(Vehicle::builtin());

@@ -14,6 +14,15 @@ pub use load::{load_csv, parse_csv};
 
 use crate::error::CycleError;
 
+/// Shortest time step between two samples \[s\]: 1 ms.
+pub const MIN_DT_S: f64 = 1e-3;
+
+/// Largest |time| of a sample \[s\] (31 years).
+pub const MAX_TIME_S: f64 = 1e9;
+
+/// Largest speed \[m/s\] (540 km/h).
+pub const MAX_SPEED_MPS: f64 = 150.0;
+
 /// Largest |grade| (rise over run) accepted: 50 % is steeper than any public road.
 pub const MAX_GRADE: f64 = 0.5;
 
@@ -92,6 +101,20 @@ impl DriveCycle {
                     });
                 }
             }
+            for (what, value, limit) in [
+                ("time", time_s[k].abs(), MAX_TIME_S),
+                ("speed", speed_mps[k], MAX_SPEED_MPS),
+            ] {
+                if value > limit {
+                    return Err(CycleError::OutOfRange {
+                        file: name,
+                        line,
+                        what,
+                        value,
+                        limit,
+                    });
+                }
+            }
             if speed_mps[k] < 0.0 {
                 return Err(CycleError::NegativeSpeed {
                     file: name,
@@ -113,6 +136,17 @@ impl DriveCycle {
                     line,
                     time_s: time_s[k],
                     previous_s: time_s[k - 1],
+                });
+            }
+            // A step of a microsecond between finite speeds makes an
+            // acceleration no powertrain has, or an infinite one.
+            if k > 0 && time_s[k] - time_s[k - 1] < MIN_DT_S {
+                return Err(CycleError::TimeStepTooShort {
+                    file: name,
+                    line,
+                    time_s: time_s[k],
+                    previous_s: time_s[k - 1],
+                    min_dt_s: MIN_DT_S,
                 });
             }
         }
