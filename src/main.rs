@@ -590,17 +590,10 @@ fn dp(a: &DpArgs) -> Result<()> {
             let settings = DpSettings {
                 soc_step: step,
                 engine_state: !a.no_engine_state,
+                max_memory_bytes: max_memory(a.max_memory)?,
                 ..DpSettings::default()
             };
-            emsbench::limits::check_memory(
-                format!(
-                    "the DP on `{spec}` ({} steps at --soc-step {step})",
-                    cycle.steps()
-                ),
-                solver::dp::memory_estimate_for(cycle.steps(), b.soc_max - b.soc_min, &settings),
-                max_memory(a.max_memory)?,
-                "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
-            )?;
+            solver::dp::check_memory_for(spec, cycle.steps(), b.soc_max - b.soc_min, &settings)?;
             let tables = model.tables_within(&cycle, max_memory(a.max_memory)?)?;
             let p = Problem::from_tables(&model, &cycle, &tables, step);
             (p, Some((model, cycle, tables)))
@@ -801,16 +794,7 @@ fn run_benchmark(a: &RunArgs) -> Result<()> {
     let b = &model.vehicle.config.battery;
     for c in &cycles {
         let cycle = load_cycle(c).with_context(|| format!("--cycles: `{c}`"))?;
-        emsbench::limits::check_memory(
-            format!(
-                "the DP on `{c}` ({} steps at --soc-step {})",
-                cycle.steps(),
-                a.soc_step
-            ),
-            solver::dp::memory_estimate_for(cycle.steps(), b.soc_max - b.soc_min, &dp_settings),
-            max_memory_bytes,
-            "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
-        )?;
+        solver::dp::check_memory_for(c, cycle.steps(), b.soc_max - b.soc_min, &dp_settings)?;
     }
     warn_grid_tolerance(a.soc_step);
     let strategies = a.strategies.clone().unwrap_or_else(|| {

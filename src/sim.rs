@@ -235,6 +235,14 @@ pub struct Trajectory {
     pub starts: Vec<bool>,
 }
 
+impl Trajectory {
+    /// The candidate applied at each step 0..N: the path a [`Replay`] follows.
+    pub fn path(&self) -> Vec<usize> {
+        let steps = self.samples.len().saturating_sub(1);
+        self.samples[..steps].iter().map(|s| s.candidate).collect()
+    }
+}
+
 /// The metrics of SPEC §3.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {

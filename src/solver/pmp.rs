@@ -233,8 +233,7 @@ impl PmpPolicy {
     /// Adds the engine-state co-state from the two-state backward recursion (see
     /// the module documentation).
     pub fn with_engine_state(mut self, table: &EngineStateTable) -> Self {
-        let s0 = self.s0;
-        self.bias = table.costate(|_| s0);
+        self.bias = table.costate(self.s0);
         self
     }
 
@@ -301,13 +300,17 @@ impl Strategy for PmpPolicy {
             engine_on_bias_g: self.bias.get(ctx.k + 1).copied().unwrap_or(0.0),
             ..Restriction::default()
         };
-        let (own, _) = min_equivalent_fuel(ctx, s, restriction)?;
-        let i = self
+        // A followed candidate the battery takes is applied as it is; the
+        // Hamiltonian is minimised only where there is none.
+        let followed = self
             .follow
             .as_ref()
             .and_then(|sp| sp.index(ctx.k))
-            .filter(|&i| i < ctx.table.len() && ctx.battery(i).is_ok())
-            .unwrap_or(own);
+            .filter(|&i| i < ctx.table.len() && ctx.battery(i).is_ok());
+        let i = match followed {
+            Some(i) => i,
+            None => min_equivalent_fuel(ctx, s, restriction)?.0,
+        };
         self.last = Some((s, lambda));
         if self.dynamic {
             let d = soc_sensitivity(ctx.model, ctx.soc, ctx.table.power_w[i], ctx.table.dt_s());
@@ -368,16 +371,16 @@ impl EngineStateTable {
     }
 
     /// The engine-state co-state `d_k = V_k(on) − V_k(off)`, k = 0..=N, of the
-    /// Hamiltonian costs with factor `s_of(k)`. Bounded in `[−m_start, 0]`, never
+    /// Hamiltonian costs with factor `s`. Bounded in `[−m_start, 0]`, never
     /// NaN: a step where one engine state has no feasible candidate gives the other
     /// state's value.
-    pub fn costate(&self, s_of: impl Fn(usize) -> f64) -> Vec<f64> {
+    pub fn costate(&self, s: f64) -> Vec<f64> {
         let start = self.start_fuel_g;
         let n = self.steps.len();
         let mut d = vec![0.0; n + 1];
         for k in (0..n).rev() {
             let (dt, candidates) = &self.steps[k];
-            let per_joule = s_of(k) * dt / self.lhv_j_per_g;
+            let per_joule = s * dt / self.lhv_j_per_g;
             let (mut best_off, mut best_on) = (f64::INFINITY, f64::INFINITY);
             for &(on, fuel_g, chemical_w) in candidates {
                 let h = fuel_g + per_joule * chemical_w;
@@ -468,9 +471,10 @@ pub fn shoot(
     };
 
     let (f0, r0) = run(0.0, &mut history)?;
-    if let (true, Some(r0)) = (f0 >= 0.0, &r0) {
-        return Ok(finish(PmpStatus::Inactive, 0.0, r0.clone(), history, None));
-    }
+    let r0 = match r0 {
+        Some(r) if f0 >= 0.0 => return Ok(finish(PmpStatus::Inactive, 0.0, r, history, None)),
+        other => other,
+    };
     // Bracket: f(lo) < 0 ≤ f(hi).
     let (mut lo, mut f_lo, mut r_lo) = (0.0, f0, r0);
     let mut hi = 1.0;
@@ -598,14 +602,7 @@ fn splice(
     hi: (f64, SimResult),
     mut run: impl FnMut(Splice) -> Result<(f64, SimResult), SimError>,
 ) -> Result<(f64, SimResult, Option<usize>), SimError> {
-    let path = |r: &SimResult| -> Vec<usize> {
-        let samples = &r.trajectory.samples;
-        samples[..samples.len() - 1]
-            .iter()
-            .map(|s| s.candidate)
-            .collect()
-    };
-    let (p_hi, p_lo) = (path(&hi.1), path(run_lo));
+    let (p_hi, p_lo) = (hi.1.trajectory.path(), run_lo.trajectory.path());
     let differs = |(a, b): (&usize, &usize)| a != b;
     let (Some(first), Some(last)) = (
         p_hi.iter().zip(&p_lo).position(differs),
@@ -708,7 +705,7 @@ fn trim(
                 }
             }
         }
-        let path: Vec<usize> = samples[..n].iter().map(|s| s.candidate).collect();
+        let path = r.trajectory.path();
         // The prediction ignores how the later steps' currents shift with the
         // SoC (up to 1e-4): aim a quarter of the tolerance above the target, and
         // above it by the error seen when a try falls short.

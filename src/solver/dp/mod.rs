@@ -101,6 +101,26 @@ pub fn memory_estimate(p: &Problem, settings: &DpSettings) -> u64 {
     memory_estimate_for(p.steps.len(), p.soc.max - p.soc.min, settings)
 }
 
+/// The memory check of [`check`] from the figures alone, before the problem (or
+/// its candidate tables) is built: `steps` stages of cycle `name` over a SoC
+/// window of `span`.
+pub fn check_memory_for(
+    name: &str,
+    steps: usize,
+    span: f64,
+    settings: &DpSettings,
+) -> Result<(), crate::limits::MemoryError> {
+    crate::limits::check_memory(
+        format!(
+            "the DP on `{name}` ({steps} steps at SoC step {})",
+            settings.soc_step
+        ),
+        memory_estimate_for(steps, span, settings),
+        settings.max_memory_bytes,
+        "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
+    )
+}
+
 /// [`memory_estimate`] from the figures alone: `steps` stages over a SoC window
 /// of `span`.
 pub fn memory_estimate_for(steps: usize, span: f64, settings: &DpSettings) -> u64 {
@@ -206,16 +226,6 @@ pub fn solve(
 /// memory estimate against `settings.max_memory_bytes`.
 pub fn check(p: &Problem, settings: &DpSettings) -> Result<(), DpError> {
     crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
-    crate::limits::check_memory(
-        format!(
-            "the DP on `{}` ({} steps at SoC step {})",
-            p.cycle,
-            p.steps.len(),
-            settings.soc_step
-        ),
-        memory_estimate(p, settings),
-        settings.max_memory_bytes,
-        "use a coarser --soc-step (memory scales with 1/step) or a shorter cycle",
-    )?;
+    check_memory_for(&p.cycle, p.steps.len(), p.soc.max - p.soc.min, settings)?;
     Ok(())
 }
