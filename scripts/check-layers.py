@@ -39,7 +39,7 @@ def main():
     bad = []
     for path in sorted(src.rglob("*.rs")):
         user = module_of(path, src)
-        if user in ("lib", "main"):
+        if user in ("lib", "main", "cli"):
             continue
         if user not in LEVEL:
             bad.append(f"{path}: module `{user}` has no layer in scripts/check-layers.py")

@@ -151,6 +151,38 @@ pub struct Pareto {
     pub strategies: Vec<StrategyPoint>,
 }
 
+impl Pareto {
+    /// The front and the strategies' points as CSV (`pareto.csv`): one row per
+    /// DP point (`kind = front`) and per strategy, empty cells where a figure
+    /// is missing.
+    pub fn to_csv(&self) -> String {
+        let m = match self.objective {
+            Objective::Loss => "loss_kj",
+            Objective::Wear => "ah",
+        };
+        let f = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
+        let mut csv = format!("kind,name,weight,fuel_corrected_g,battery_loss_kj,ah_throughput,fuel_above_front_g,{m}_above_front\n");
+        for q in &self.front {
+            csv.push_str(&format!(
+                "front,dp,{},{},{},{},,\n",
+                q.weight, q.fuel_corrected_g, q.battery_loss_kj, q.ah_throughput
+            ));
+        }
+        for s in &self.strategies {
+            csv.push_str(&format!(
+                "strategy,{},,{},{},{},{},{}\n",
+                s.strategy,
+                f(s.fuel_corrected_g),
+                f(s.battery_loss_kj),
+                f(s.ah_throughput),
+                f(s.fuel_above_front_g),
+                f(s.battery_above_front)
+            ));
+        }
+        csv
+    }
+}
+
 /// Why the front could not be computed.
 #[derive(Debug, thiserror::Error)]
 pub enum ParetoError {

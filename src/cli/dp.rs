@@ -1,0 +1,166 @@
+//! `emsbench dp`: the global optimum by dynamic programming.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+use super::common::*;
+use super::exit::Infeasible;
+use super::progress;
+use emsbench::model::Model;
+use emsbench::sim::trajectory_csv;
+use emsbench::solver::{self, DpSettings, Problem};
+
+/// Compute the global optimum by dynamic programming on the SoC grid.
+///
+/// State: SoC (grid over the vehicle's SoC window) and engine on/off (a start
+/// costs fuel). The final constraint SoC_N ≥ SoC_final is handled exactly with a
+/// boundary line; the forward pass re-optimises at the true state, and its fuel
+/// is the one reported. Exits with status 2 when the problem is infeasible
+/// (the JSON then carries `status` and the reason).
+#[derive(clap::Args)]
+pub struct Args {
+    /// Cycle (as for `simulate`). Not with --problem.
+    #[arg(long, value_name = "NAME|FILE", required_unless_present = "problem")]
+    cycle: Option<String>,
+    /// Solve an exported problem file instead of building one from a cycle.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["cycle", "vehicle"])]
+    problem: Option<PathBuf>,
+    /// Vehicle: a file or a library name (`emsbench vehicles`).
+    #[arg(long, value_name = "FILE|NAME")]
+    vehicle: Option<PathBuf>,
+    /// SoC grid spacing (default 0.001 = 0.1 %, or the problem file's).
+    #[arg(long)]
+    soc_step: Option<f64>,
+    /// Drop the engine on/off state: start fuel is then not part of the
+    /// optimisation (it is still charged to the reported fuel).
+    #[arg(long)]
+    no_engine_state: bool,
+    /// Largest allocation of the solve [GB] (default 8.6 GB = 8 GiB); a larger
+    /// one is refused with its estimate before anything is allocated.
+    #[arg(long, value_name = "GB")]
+    max_memory: Option<f64>,
+    /// Weighted objective: the price of battery loss, fuel + W·∫R·i² dt
+    /// [g of fuel per kJ lost] (default 0: least fuel).
+    #[arg(long, value_name = "G_PER_KJ", default_value_t = 0.0)]
+    loss_weight: f64,
+    /// Weighted objective: the price of charge throughput, + W·∫|i| dt
+    /// [g of fuel per Ah] (default 0).
+    #[arg(long, value_name = "G_PER_AH", default_value_t = 0.0)]
+    wear_weight: f64,
+    /// Write the metrics and solver figures as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the optimal trajectory (with the co-state `lambda` and its ECMS
+    /// factor `s`) as CSV to FILE.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+pub fn exec(a: &Args) -> Result<()> {
+    let started = std::time::Instant::now();
+    let battery = battery_weights(a.loss_weight, a.wear_weight)?;
+    let mut settings = DpSettings {
+        soc_step: a.soc_step.unwrap_or(0.001),
+        engine_state: !a.no_engine_state,
+        max_memory_bytes: max_memory(a.max_memory)?,
+        battery,
+        ..DpSettings::default()
+    };
+    let bar;
+    // The native path replays the optimum through the simulator for the full
+    // trajectory (operating points) and the same metrics as every strategy.
+    let (problem, sol, replay) = match (&a.problem, &a.cycle) {
+        (Some(path), _) => {
+            let text = emsbench::io::read_text(path, emsbench::limits::MAX_PROBLEM_BYTES)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let mut p = Problem::from_json(&text, &path.display().to_string())?;
+            if let Some(step) = a.soc_step {
+                p.soc.step = step;
+            }
+            settings.soc_step = p.soc.step;
+            solver::dp::check(&p, &settings)?;
+            warn_grid_tolerance(settings.soc_step);
+            bar = progress::steps_bar(p.steps.len(), "dp backward");
+            let sol = solver::solve_dp(&p, &settings, &|done| bar.set_position(done as u64))?;
+            (p, sol, None)
+        }
+        (None, Some(spec)) => {
+            let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+            check_soc_step(&model, settings.soc_step)?;
+            let cycle = load_cycle(spec)?;
+            warn_grid_tolerance(settings.soc_step);
+            bar = progress::steps_bar(cycle.steps(), "dp backward");
+            let progress = |done: usize| bar.set_position(done as u64);
+            let (p, r) = solver::dp_on_cycle(&model, &cycle, &settings, &progress, started)?;
+            (p, r.solution, r.run)
+        }
+        (None, None) => anyhow::bail!("give --cycle NAME|FILE or --problem FILE"),
+    };
+    bar.finish_and_clear();
+    let r = solver::DpReport::new(
+        &problem,
+        &sol,
+        replay.as_ref(),
+        started.elapsed().as_secs_f64(),
+    )
+    .context("internal error: the DP's path does not match its problem")?;
+    if let Some(p) = &a.json {
+        write_json(p, &r)?;
+    }
+    if let (Some(p), Some(run)) = (&a.csv, &replay) {
+        write_file(p, trajectory_csv(&run.trajectory).as_bytes())?;
+    } else if let (Some(p), Some(_)) = (&a.csv, &a.problem) {
+        anyhow::bail!(
+            "--csv needs --cycle: a problem file has no operating points to write ({})",
+            p.display()
+        );
+    }
+    let f = opt;
+    println!("cycle            {}", r.cycle);
+    println!("status           {}", r.status);
+    if let Some(reason) = &r.reason {
+        println!("reason           {reason}");
+    }
+    if r.is_optimal() {
+        println!("distance         {} km", f(r.distance_km, 3));
+        println!(
+            "fuel             {} g  ({} L/100 km; forward pass; grid cost-to-go {:.2} g)",
+            f(r.fuel_g, 2),
+            f(r.fuel_l_per_100km, 3),
+            sol.cost_to_go_g
+        );
+        println!(
+            "SoC final        {}  (target ≥ {:.2})",
+            f(r.soc_final, 4),
+            r.soc_target
+        );
+        println!("battery loss     {} kJ", f(r.battery_loss_kj, 1));
+        println!(
+            "engine starts    {}",
+            r.engine_starts.map_or("—".into(), |n| n.to_string())
+        );
+        println!(
+            "EV share         {} % of distance",
+            f(r.ev_share.map(|x| 100.0 * x), 1)
+        );
+    }
+    println!(
+        "grid             {} SoC points × {} engine states, step {}",
+        r.soc_points, r.engine_states, r.soc_step
+    );
+    println!(
+        "evaluations      {:.3e} in {:.3} s backward = {:.3e} /s; forward {:.3} s",
+        r.evaluations as f64, r.backward_s, r.evaluations_per_s, r.forward_s
+    );
+    if let Some(mb) = r.peak_memory_mb {
+        println!(
+            "peak memory      {mb:.0} MB ({} bytes per state and stage)",
+            r.state_bytes
+        );
+    }
+    if !r.is_optimal() {
+        return Err(Infeasible.into());
+    }
+    Ok(())
+}

@@ -1,0 +1,276 @@
+//! `emsbench run`: every vehicle × cycle × strategy against the DP, with the report.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+
+use super::common::*;
+use super::exit::*;
+use super::progress;
+use emsbench::vehicle::library;
+
+/// The benchmark: every cycle × strategy, scored against the DP optimum.
+///
+/// By default every trip and standard cycle × {dp, pmp, ecms-blended,
+/// ecms-cdcs, aecms, rule-cdcs} on every vehicle of the library (`emsbench
+/// vehicles`), one vehicle after another, cycles in parallel. Writes
+/// results/<run-id>/: report.md (a cross-vehicle table of mean gaps and the
+/// DP's L/100 km, then each vehicle's report), summary.csv and summary.json
+/// (every vehicle's rows, a `vehicle` column first), run.json, and a folder
+/// per vehicle with its own report.md (gap tables, the comparison with
+/// rule-cdcs, trip2 vs trip3, the trip-distance estimate study, the
+/// equivalence-factor validation and sweep, per-cycle charts), charts/*.png,
+/// summary.*, trajectories/, estimate.csv, sweep.json and run.json; points
+/// results/latest at it. With --vehicle, one vehicle and its files at the top.
+/// On a charge-sustaining hybrid ecms-blended and ecms-cdcs are the same
+/// controller: it runs once, as ecms-cdcs. A case that fails is a row with
+/// its status and message, the others go on, and the exit status is 2 (a
+/// PMP result that ends target_missed or state_constrained, and a cycle the
+/// car cannot follow — status cannot_follow, with the step and the
+/// shortfall — are said, as notes and in the report, but do not fail the
+/// run). Ctrl-C
+/// stops starting new cases, writes the finished ones and the report, and exits
+/// with 130 (a second Ctrl-C quits at once).
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output directory (default results/<run-id>); must not hold a run already.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Cycles, comma-separated (default: every trip and standard cycle).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    cycles: Option<Vec<String>>,
+    /// Strategies, comma-separated (default: dp,pmp,ecms-blended,ecms-cdcs,aecms,rule-cdcs).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    strategies: Option<Vec<String>>,
+    /// One vehicle (a file or a library name): its results at the top of the
+    /// output directory. Without it (and without --vehicles) the whole library
+    /// runs.
+    #[arg(long, value_name = "FILE|NAME", conflicts_with = "vehicles")]
+    vehicle: Option<PathBuf>,
+    /// Vehicles, comma-separated (files or library names; default: the whole
+    /// library, `emsbench vehicles`): a folder per vehicle, one report with a
+    /// cross-vehicle table up front.
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    vehicles: Option<Vec<PathBuf>>,
+    /// Strategy settings file.
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
+    /// DP grid spacing.
+    #[arg(long, default_value_t = 0.001)]
+    soc_step: f64,
+    /// Largest allocation of one DP solve [GB] (default 8.6 GB = 8 GiB).
+    #[arg(long, value_name = "GB")]
+    max_memory: Option<f64>,
+    /// Skip the report's extra experiments (the trip-distance estimate study and
+    /// the equivalence-factor sweep); the gap tables and charts stay.
+    #[arg(long)]
+    no_experiments: bool,
+    /// Add the DP's fuel-against-battery-loss front (8 loss weights, a DP each)
+    /// on every cycle beyond the electric range, with every strategy's distance
+    /// to it, as a report section (about 12 s per trip on 2 cores; use with
+    /// --cycles, e.g. trip1,…,trip8).
+    #[arg(long)]
+    pareto: bool,
+    /// How to store the trajectories: gz (gzip-compressed CSV, `.csv.gz`: about
+    /// 40 % of the size; zcat, pandas and polars read it as it is), csv, or none
+    /// (the report's charts are drawn from memory either way).
+    #[arg(long, default_value = "gz", value_name = "gz|csv|none",
+          value_parser = |s: &str| s.parse::<emsbench::results::TrajectoryFormat>())]
+    trajectories: emsbench::results::TrajectoryFormat,
+}
+
+pub fn exec(a: &Args) -> Result<()> {
+    let started = std::time::Instant::now();
+    let stamp = emsbench::results::utc_stamp(std::time::SystemTime::now());
+    let default_out = a.out.is_none();
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| emsbench::suite::default_out(&stamp));
+    // One vehicle (--vehicle) keeps the one-vehicle layout; --vehicles, or the
+    // default (the whole library), a folder per vehicle and a joint report.
+    let suite = a.vehicle.is_none();
+    let req = emsbench::suite::Request {
+        out: out.clone(),
+        vehicles: match (&a.vehicle, &a.vehicles) {
+            (Some(v), _) => vec![v.clone()],
+            (None, Some(list)) => list.clone(),
+            (None, None) => library::LIBRARY
+                .iter()
+                .map(|e| PathBuf::from(e.name))
+                .collect(),
+        },
+        single: !suite,
+        cycles: a
+            .cycles
+            .clone()
+            .unwrap_or_else(emsbench::run::default_cycles),
+        strategies: a.strategies.clone().unwrap_or_else(|| {
+            emsbench::run::DEFAULT_STRATEGIES
+                .iter()
+                .map(|s| s.to_string())
+                .collect()
+        }),
+        settings: load_settings(a.settings.as_deref())?,
+        soc_step: a.soc_step,
+        max_memory_bytes: max_memory(a.max_memory)?,
+        experiments: !a.no_experiments,
+        trajectories: a.trajectories,
+        pareto: a.pareto,
+        stamp: stamp.clone(),
+        command: std::env::args().collect(),
+    };
+    let planned = emsbench::suite::plan(&req, &|n| eprintln!("note: {n}"))?;
+    warn_grid_tolerance(a.soc_step);
+    let stop = progress::stop_on_ctrl_c(
+        "interrupted: finishing the running cases, then writing the summary (Ctrl-C again to quit now)",
+    );
+    let total: usize = planned
+        .iter()
+        .map(|p| p.spec.cycles.len() * p.spec.strategies.len())
+        .sum();
+    let bar = progress::bar(
+        total,
+        "run [{bar:40}] {pos}/{len} cases ({elapsed}, eta {eta}) {msg}",
+    );
+    let finished = emsbench::suite::execute(&req, planned, &stop, &progress::BarProgress(&bar))?;
+    bar.finish_and_clear();
+    let sv = finished.suite_vehicles();
+    if default_out {
+        emsbench::results::link_latest(&out);
+    }
+    let mut failed: Vec<(String, &emsbench::run::Row)> = Vec::new();
+    let charts: usize = finished
+        .vehicles
+        .iter()
+        .map(|(_, _, r)| r.charts.len())
+        .sum();
+    let cases: usize = finished
+        .vehicles
+        .iter()
+        .map(|(_, o, _)| o.cases.len())
+        .sum();
+    let mut findings: Vec<(String, &emsbench::run::Row)> = Vec::new();
+    for (p, o, _) in &finished.vehicles {
+        for c in &o.cases {
+            if c.row.status.is_failure() {
+                failed.push((p.name.clone(), &c.row));
+            } else if !c.row.status.is_ok() {
+                findings.push((p.name.clone(), &c.row));
+            }
+        }
+    }
+    println!(
+        "{cases} cases ({} failed, {} not optimal), {charts} charts in {:.1} s → {}",
+        failed.len(),
+        findings.len(),
+        started.elapsed().as_secs_f64(),
+        out.join("report.md").display()
+    );
+    if suite {
+        println!(
+            "mean gap to DP (plug-ins: cycles beyond the electric range; hybrids: all cycles):"
+        );
+        for r in emsbench::report::suite::rows(&sv) {
+            let gaps: Vec<String> = r
+                .mean_gap_pct
+                .iter()
+                .map(|(s, g, k)| {
+                    let of = if *k < r.cycles {
+                        format!(" ({k} of {})", r.cycles)
+                    } else {
+                        String::new()
+                    };
+                    format!(
+                        "{s} {}{of}",
+                        g.map_or("—".to_string(), |v| format!("{v:+.2} %"))
+                    )
+                })
+                .collect();
+            println!(
+                "  {:<28} {:<17} DP {:>5} L/100 km ({} cycle{})  {}",
+                r.vehicle,
+                r.kind,
+                r.dp_l_per_100km.map_or("—".into(), |v| format!("{v:.2}")),
+                r.cycles,
+                if r.cycles == 1 { "" } else { "s" },
+                gaps.join(", ")
+            );
+        }
+    } else if let Some((p, o, report)) = finished.vehicles.first() {
+        // As in the report: the gap in % where the DP ends on the SoC target
+        // (beyond the electric range), in grams where it burns little or nothing.
+        let soc_target = p.model.vehicle.config.battery.soc_final;
+        let cases = emsbench::report::tables::Cases::new(&o.cases, soc_target);
+        println!(
+            "{:<22} {:<14} {:>10} {:>11} {:>8}  status",
+            "cycle", "strategy", "corr g", "gap to DP", "SoC_N"
+        );
+        for c in &o.cases {
+            let r = &c.row;
+            let f = opt;
+            let gap = if cases.target_active(&r.cycle) {
+                r.gap_pct.map_or("—".to_string(), |g| format!("{g:+.2} %"))
+            } else {
+                r.gap_g.map_or("—".to_string(), |g| format!("{g:+.1} g"))
+            };
+            println!(
+                "{:<22} {:<14} {:>10} {:>11} {:>8}  {}",
+                r.cycle,
+                r.strategy,
+                f(r.fuel_corrected_g, 1),
+                gap,
+                f(r.soc_final, 3),
+                r.status
+            );
+        }
+        println!("gap to DP: in % beyond the electric range (the DP ends on the SoC target), in g within it (as in the report)");
+        if !report.gap_averages.is_empty() {
+            println!("mean gap to DP over the cycles beyond the electric range:");
+            for g in &report.gap_averages {
+                let v = g.mean_pct.map_or("—".to_string(), |v| format!("{v:+.2} %"));
+                let plural = if g.cycles == 1 { "" } else { "s" };
+                println!("  {:<14} {v:>9}  ({} cycle{plural})", g.strategy, g.cycles);
+            }
+        }
+    }
+    anyhow::ensure!(
+        finished.write_errors.is_empty(),
+        "could not write: {}",
+        finished.write_errors.join("; ")
+    );
+    if finished.interrupted {
+        return Err(Interrupted.into());
+    }
+    for (v, r) in &findings {
+        let v = if suite {
+            format!("{v}: ")
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "note: {v}{} / {}: {}",
+            r.cycle,
+            r.strategy,
+            r.message.as_deref().unwrap_or(r.status.as_str())
+        );
+    }
+    if !failed.is_empty() {
+        for (v, r) in &failed {
+            let v = if suite {
+                format!("{v}: ")
+            } else {
+                String::new()
+            };
+            eprintln!(
+                "{v}{} / {}: {}: {}",
+                r.cycle,
+                r.strategy,
+                r.status,
+                r.message.as_deref().unwrap_or("")
+            );
+        }
+        return Err(CasesFailed(failed.len()).into());
+    }
+    Ok(())
+}

@@ -1,0 +1,118 @@
+//! `emsbench simulate`: one strategy over one cycle.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+use super::common::*;
+use emsbench::model::Model;
+use emsbench::sim::{self, trajectory_csv, SimOptions};
+use emsbench::solver::{self, PmpSettings};
+use emsbench::strategy;
+
+/// Run a causal strategy over a cycle and print its metrics.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in cycle or trip (see `emsbench cycles`), a CSV file with
+    /// `time_s,speed_mps[,grade]`, `time_s,speed_kmh[,grade]` or FASTSim's
+    /// `time_seconds,speed_meters_per_second,grade`, or a composition such as
+    /// `udds+hwfet` or `nedc*8`.
+    #[arg(long, value_name = "NAME|FILE")]
+    cycle: String,
+    /// Strategy: rule-cdcs, ecms-blended, ecms-cdcs, ecms-const (needs --s), aecms,
+    /// ecms-battery (blended ECMS pricing battery loss: [ecms]
+    /// battery_loss_g_per_kj), or pmp (the Pontryagin solution found by
+    /// shooting, run as a trajectory).
+    #[arg(long, default_value = "rule-cdcs")]
+    strategy: String,
+    /// Equivalence factor of `ecms-const`.
+    #[arg(long, value_name = "VALUE")]
+    s: Option<f64>,
+    /// Vehicle: a file (TOML; `emsbench vehicle` prints the default) or a library name.
+    #[arg(long, value_name = "FILE|NAME")]
+    vehicle: Option<PathBuf>,
+    /// Strategy settings file (TOML; `emsbench settings` prints the default).
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
+    /// Trip-distance estimate given to the strategy [km] (default: the cycle's own).
+    #[arg(long, value_name = "KM")]
+    trip_km: Option<f64>,
+    /// Write the metrics as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the trajectory as CSV to FILE.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+pub fn exec(a: &Args) -> Result<()> {
+    let vehicle = load_vehicle(a.vehicle.as_deref())?;
+    let cycle = load_cycle(&a.cycle)?;
+    let settings = load_settings(a.settings.as_deref())?;
+    if let Some(km) = a.trip_km {
+        anyhow::ensure!(
+            km.is_finite() && km > 0.0 && km <= 1e6,
+            "--trip-km must be a positive number of kilometres up to 1e6, got {km}"
+        );
+    }
+    anyhow::ensure!(
+        a.s.is_none() || a.strategy == "ecms-const",
+        "--s is the factor of ecms-const; `{}` takes its factors from --settings",
+        a.strategy
+    );
+    let opts = SimOptions {
+        estimated_distance_m: a.trip_km.map(|km| km * 1e3),
+        ..SimOptions::default()
+    };
+    let model = Model::new(vehicle);
+    let run = if a.strategy == "pmp" {
+        let tables = model.tables(&cycle)?;
+        let sol = solver::shoot_pmp(&model, &cycle, &tables, &PmpSettings::default(), &opts)
+            .with_context(|| format!("PMP shooting on `{}`", cycle.name()))?;
+        println!(
+            "pmp              s0 = {:.4}, status {}, {} iterations",
+            sol.s0,
+            sol.status.as_str(),
+            sol.iterations
+        );
+        sol.run
+    } else {
+        let mut strat = strategy::build(&a.strategy, &settings, a.s).map_err(anyhow::Error::msg)?;
+        sim::simulate(&model, &cycle, strat.as_mut(), &opts)
+            .with_context(|| format!("simulating `{}` on `{}`", a.strategy, cycle.name()))?
+    };
+    let m = &run.metrics;
+    println!("cycle            {}", m.cycle);
+    println!("strategy         {}", m.strategy);
+    println!(
+        "distance         {:.3} km in {:.0} s",
+        m.distance_km, m.duration_s
+    );
+    println!(
+        "fuel             {:.1} g  ({:.3} L/100 km)",
+        m.fuel_g, m.fuel_l_per_100km
+    );
+    println!(
+        "fuel corrected   {:.1} g  (s = {:.2})",
+        m.fuel_corrected_g, m.s_correction
+    );
+    println!(
+        "SoC final        {:.4}  (target ≥ {:.2})",
+        m.soc_final, m.soc_target
+    );
+    if let Some(km) = m.charge_depleting_km {
+        println!("SoC target at    {km:.2} km");
+    }
+    println!("battery loss     {:.1} kJ", m.battery_loss_kj);
+    println!("Ah throughput    {:.2} Ah", m.ah_throughput);
+    println!("engine starts    {}", m.engine_starts);
+    println!("EV share         {:.1} % of distance", 100.0 * m.ev_share);
+    println!("runtime          {:.4} s", m.runtime_s);
+    if let Some(p) = &a.json {
+        write_json(p, m)?;
+    }
+    if let Some(p) = &a.csv {
+        write_file(p, trajectory_csv(&run.trajectory).as_bytes())?;
+    }
+    Ok(())
+}
