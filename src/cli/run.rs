@@ -201,7 +201,7 @@ pub fn exec(a: &Args) -> Result<()> {
         // As in the report: the gap in % where the DP ends on the SoC target
         // (beyond the electric range), in grams where it burns little or nothing.
         let soc_target = p.model.vehicle.config.battery.soc_final;
-        let cases = emsbench::report::tables::Cases::new(&o.cases, soc_target);
+        let cases = emsbench::report::cases::Cases::new(&o.cases, soc_target);
         println!(
             "{:<22} {:<14} {:>10} {:>11} {:>8}  status",
             "cycle", "strategy", "corr g", "gap to DP", "SoC_N"

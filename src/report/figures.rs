@@ -2,25 +2,13 @@
 
 use plotters::prelude::{RGBColor, SeriesLabelPosition, BLACK};
 
-use super::tables::{cumulative_fuel, cumulative_loss, Cases, EstimateTable, FactorValidation};
+use super::cases::Cases;
+use super::context::color_of;
+use super::tables::{cumulative_fuel, cumulative_loss, EstimateTable, FactorValidation};
 use crate::model::Model;
 use crate::plot::{Bars, Chart, MapPanel, Mark, PALETTE};
 use crate::sim::Trajectory;
 use crate::vehicle::RPM;
-
-/// The colour of a strategy, the same in every chart.
-pub fn color_of(strategy: &str) -> RGBColor {
-    match strategy {
-        "dp" => BLACK,
-        "pmp" => PALETTE[9],
-        "ecms-blended" => PALETTE[0],
-        "ecms-cdcs" => PALETTE[1],
-        "aecms" => PALETTE[2],
-        "rule-cdcs" => PALETTE[3],
-        "ecms-const" => PALETTE[4],
-        _ => PALETTE[5],
-    }
-}
 
 /// Adds a series in a strategy's colour (the DP drawn bold).
 fn add(chart: &mut Chart, strategy: &str, name: String, points: Vec<(f64, f64)>) {

@@ -7,7 +7,11 @@
 //! equivalence-factor validation and sweep, per-cycle charts, the engine's
 //! operating points, and every case.
 
+pub mod cases;
+mod context;
 pub mod figures;
+mod markdown;
+mod stats;
 pub mod suite;
 pub mod tables;
 
@@ -21,8 +25,12 @@ use crate::analysis::SweepResult;
 use crate::model::Model;
 use crate::plot::{self, PlotError};
 use crate::run::{Case, EstimatePoint};
-use tables::{Cases, BASELINE, THESIS_SWEEP, THESIS_VS_RULE};
+use cases::Cases;
+use context::{Job, Shared, BASELINE};
+use markdown::{chart_path, f, image, md_escape, signed, table};
+use tables::{THESIS_SWEEP, THESIS_VS_RULE};
 
+pub use markdown::file_stem;
 pub use tables::GapAverage;
 
 /// What the report is made from.
@@ -82,9 +90,6 @@ pub enum ReportError {
     },
 }
 
-/// Charts live here, relative to the run directory.
-const CHART_DIR: &str = "charts";
-
 /// Cycle the single-cycle figures (operating points, machine use) are drawn for:
 /// trip1 (the thesis's figure 6.1) if it ran, else the first cycle beyond the
 /// electric range, else the first cycle with a DP.
@@ -100,45 +105,6 @@ fn featured<'a>(c: &Cases<'a>) -> Option<&'a str> {
         .or_else(|| cycles.iter().find(|n| c.case(n, "dp").is_some()))
         .or_else(|| cycles.first())
         .copied()
-}
-
-/// File-name stem of a cycle spec (`nedc*5` → `nedcx5`, `a+b` → `a-b`).
-pub fn file_stem(s: &str) -> String {
-    s.chars()
-        .map(|c| match c {
-            '*' => 'x',
-            c if c.is_ascii_alphanumeric() || c == '-' || c == '_' => c,
-            _ => '-',
-        })
-        .collect()
-}
-
-/// A name as markdown text (`nedc*5` must not start emphasis).
-fn md_escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        if matches!(c, '*' | '_' | '|' | '`' | '[' | ']') {
-            out.push('\\');
-        }
-        out.push(c);
-    }
-    out
-}
-
-/// One chart to draw: its file (relative) and how.
-type Job<'a> = (
-    String,
-    Box<dyn Fn(&Path) -> Result<(), PlotError> + Send + Sync + 'a>,
-);
-
-fn f(x: Option<f64>, p: usize) -> String {
-    x.filter(|v| v.is_finite())
-        .map_or("—".to_string(), |v| format!("{v:.p$}"))
-}
-
-fn signed(x: Option<f64>, p: usize) -> String {
-    x.filter(|v| v.is_finite())
-        .map_or("—".to_string(), |v| format!("{v:+.p$}"))
 }
 
 /// A figure of a summary row.
@@ -171,53 +137,6 @@ fn gap_rows(
             row
         })
         .collect()
-}
-
-fn table(out: &mut String, head: &[String], rows: &[Vec<String>]) {
-    let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
-    out.push_str(&line(head));
-    out.push_str(&line(&vec!["---".to_string(); head.len()]));
-    for r in rows {
-        out.push_str(&line(r));
-    }
-    out.push('\n');
-}
-
-fn image(out: &mut String, alt: &str, file: &str) {
-    let _ = writeln!(out, "![{alt}]({file})\n");
-}
-
-/// What every section of the report reads: the run and its cases, sorted.
-struct Shared<'a> {
-    r: &'a ReportInput<'a>,
-    c: Cases<'a>,
-    /// Cycles whose DP ends on the SoC target.
-    active: Vec<&'a str>,
-    /// Cycles within the electric range.
-    inactive: Vec<&'a str>,
-    /// The strategies scored against the DP.
-    scored: Vec<&'a str>,
-    /// The sweep's `s_sustain`, when it ran.
-    s_sustain: Option<f64>,
-}
-
-impl<'a> Shared<'a> {
-    fn new(r: &'a ReportInput<'a>) -> Self {
-        let c = Cases::new(r.cases, r.model.vehicle.config.battery.soc_final);
-        Shared {
-            active: c.active_cycles(),
-            inactive: c.inactive_cycles(),
-            scored: c.scored(),
-            s_sustain: r.sweep.map(|s| s.s_sustain),
-            r,
-            c,
-        }
-    }
-}
-
-/// A chart's file, relative to the run directory.
-fn chart_path(name: &str) -> String {
-    format!("{CHART_DIR}/{name}.png")
 }
 
 /// Writes `report.md` and its charts into `dir`.
@@ -920,7 +839,7 @@ fn section_layout<'a>(md: &mut String, sh: &'a Shared<'a>) {
                     s.to_string(),
                     f(g(ra), 1),
                     f(g(rb), 1),
-                    signed(tables::change_pct(g(rb), g(ra)), 2),
+                    signed(stats::change_pct(g(rb), g(ra)), 2),
                     signed(ra.and_then(|r| r.gap_pct), 2),
                     signed(rb.and_then(|r| r.gap_pct), 2),
                     f(ra.and_then(|r| r.battery_loss_kj), 0),
@@ -1003,13 +922,13 @@ fn section_layout<'a>(md: &mut String, sh: &'a Shared<'a>) {
                 ea.energy_kwh[hi],
                 eb.loss_kj[hi],
                 ea.loss_kj[hi],
-                tables::change_pct(
+                stats::change_pct(
                     c.row(b, "ecms-cdcs").and_then(|r| r.fuel_corrected_g),
                     c.row(a, "ecms-cdcs").and_then(|r| r.fuel_corrected_g)
                 )
                 .unwrap_or(0.0),
                 signed(
-                    tables::change_pct(
+                    stats::change_pct(
                         c.row(b, "ecms-blended").and_then(|r| r.fuel_corrected_g),
                         c.row(a, "ecms-blended").and_then(|r| r.fuel_corrected_g)
                     ),
@@ -1099,9 +1018,9 @@ fn section_factors<'a>(md: &mut String, jobs: &mut Vec<Job<'a>>, sh: &'a Shared<
         .to_vec();
         let mut rows = vec![vec![
             "PMP s0 (reference)".to_string(),
-            f(tables::mean(v.pmp_s0.iter().copied()), 3),
+            f(stats::mean(v.pmp_s0.iter().copied()), 3),
             "0".into(),
-            f(tables::std_dev(v.pmp_s0.iter().copied()), 3),
+            f(stats::std_dev(v.pmp_s0.iter().copied()), 3),
             "0".into(),
             "0".into(),
         ]];

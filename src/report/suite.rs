@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::tables::Cases;
+use super::cases::Cases;
 use super::{Report, ReportError};
 use crate::model::Model;
 use crate::run::RunOutput;

@@ -4,11 +4,11 @@
 
 use serde::Serialize;
 
-use crate::run::{Case, EstimatePoint, Row, TARGET_ACTIVE_TOL};
+use super::cases::{unique, Cases};
+use super::context::BASELINE;
+use super::stats::{change_pct, mean, std_dev};
+use crate::run::{EstimatePoint, Row, TARGET_ACTIVE_TOL};
 use crate::sim::Trajectory;
-
-/// The baseline the thesis compares against.
-pub const BASELINE: &str = "rule-cdcs";
 
 /// The thesis's results (Table 6.4, averages over its trips): change against the
 /// rule-based CDCS in fuel and in accumulated battery losses [%].
@@ -17,124 +17,6 @@ pub const THESIS_VS_RULE: [(&str, f64, f64); 2] =
 
 /// The thesis's sweep on NEDC (section 6.1): s_dis, s_chg, s_sustain.
 pub const THESIS_SWEEP: (f64, f64, f64) = (2.75, 1.85, 2.3);
-
-/// The cases of a run, indexed by cycle and strategy.
-#[derive(Debug, Clone, Copy)]
-pub struct Cases<'a> {
-    cases: &'a [Case],
-    soc_target: f64,
-}
-
-impl<'a> Cases<'a> {
-    /// Wraps a run's cases; `soc_target` is the vehicle's final-SoC target.
-    pub fn new(cases: &'a [Case], soc_target: f64) -> Self {
-        Cases { cases, soc_target }
-    }
-
-    /// Every case.
-    pub fn all(&self) -> &'a [Case] {
-        self.cases
-    }
-
-    /// Cycles in run order.
-    pub fn cycles(&self) -> Vec<&'a str> {
-        unique(self.cases.iter().map(|c| c.row.cycle.as_str()))
-    }
-
-    /// Strategies in run order.
-    pub fn strategies(&self) -> Vec<&'a str> {
-        unique(self.cases.iter().map(|c| c.row.strategy.as_str()))
-    }
-
-    /// Strategies other than the DP.
-    pub fn scored(&self) -> Vec<&'a str> {
-        self.strategies()
-            .into_iter()
-            .filter(|&s| s != "dp")
-            .collect()
-    }
-
-    /// The finished (`ok`) row of a case.
-    pub fn row(&self, cycle: &str, strategy: &str) -> Option<&'a Row> {
-        self.case(cycle, strategy).map(|c| &c.row)
-    }
-
-    /// The finished (`ok`) case.
-    pub fn case(&self, cycle: &str, strategy: &str) -> Option<&'a Case> {
-        self.cases
-            .iter()
-            .find(|c| c.row.cycle == cycle && c.row.strategy == strategy && c.row.status.is_ok())
-    }
-
-    /// The trajectory of a finished case.
-    pub fn trajectory(&self, cycle: &str, strategy: &str) -> Option<&'a Trajectory> {
-        self.case(cycle, strategy)
-            .and_then(|c| c.trajectory.as_ref())
-    }
-
-    /// Whether the cycle's DP ends on the SoC target: the trip is longer than the
-    /// electric range, charge is scarce, and a relative gap is meaningful.
-    pub fn target_active(&self, cycle: &str) -> bool {
-        self.row(cycle, "dp")
-            .and_then(|r| r.soc_final)
-            .is_some_and(|soc| soc <= self.soc_target + TARGET_ACTIVE_TOL)
-    }
-
-    /// Cycles whose DP ends on the target, in run order.
-    pub fn active_cycles(&self) -> Vec<&'a str> {
-        self.cycles()
-            .into_iter()
-            .filter(|c| self.target_active(c))
-            .collect()
-    }
-
-    /// Cycles with a DP result that ends above the target (within the electric range).
-    pub fn inactive_cycles(&self) -> Vec<&'a str> {
-        self.cycles()
-            .into_iter()
-            .filter(|c| self.row(c, "dp").is_some() && !self.target_active(c))
-            .collect()
-    }
-}
-
-fn unique<'a>(it: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
-    let mut out: Vec<&str> = Vec::new();
-    for s in it {
-        if !out.contains(&s) {
-            out.push(s);
-        }
-    }
-    out
-}
-
-/// Mean of the present values, `None` if there are none.
-pub fn mean(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
-    let v: Vec<f64> = values
-        .into_iter()
-        .flatten()
-        .filter(|x| x.is_finite())
-        .collect();
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
-/// Population standard deviation of the present values.
-pub fn std_dev(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
-    let v: Vec<f64> = values
-        .into_iter()
-        .flatten()
-        .filter(|x| x.is_finite())
-        .collect();
-    let m = mean(v.iter().copied().map(Some))?;
-    Some((v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt())
-}
-
-/// Relative change of `x` against `base` [%].
-pub fn change_pct(x: Option<f64>, base: Option<f64>) -> Option<f64> {
-    match (x, base) {
-        (Some(x), Some(b)) if b.abs() > 0.0 => Some(100.0 * (x - b) / b),
-        _ => None,
-    }
-}
 
 /// A strategy's average gap over the cycles whose DP ends on the target.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -341,7 +223,7 @@ pub fn factor_validation(c: &Cases, s_sustain: Option<f64>) -> FactorValidation 
             &pmp_s0,
         ));
     }
-    let cs_phase = Some(c.soc_target + TARGET_ACTIVE_TOL);
+    let cs_phase = Some(c.soc_target() + TARGET_ACTIVE_TOL);
     for (strategy, below, name) in [
         ("ecms-blended", None, "ecms-blended s(t)"),
         ("ecms-cdcs", cs_phase, "ecms-cdcs s(t), sustaining phase"),
@@ -407,15 +289,6 @@ pub fn estimate_table(points: &[EstimatePoint]) -> EstimateTable {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn statistics_skip_missing_values() {
-        assert_eq!(mean([Some(1.0), None, Some(3.0)]), Some(2.0));
-        assert_eq!(mean([None, None]), None);
-        assert_eq!(std_dev([Some(1.0), Some(3.0)]), Some(1.0));
-        assert_eq!(change_pct(Some(90.0), Some(100.0)), Some(-10.0));
-        assert_eq!(change_pct(Some(1.0), Some(0.0)), None);
-    }
 
     #[test]
     fn estimate_table_orders_errors_and_averages() {

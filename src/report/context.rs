@@ -1,0 +1,62 @@
+//! What the sections share: the run as they read it ([`Shared`]), the charts
+//! they ask for ([`Job`]), the baseline they compare with, and each strategy's
+//! colour (the same in every chart, so a reader learns it once).
+
+use std::path::Path;
+
+use plotters::prelude::{RGBColor, BLACK};
+
+use super::cases::Cases;
+use super::ReportInput;
+use crate::plot::{PlotError, PALETTE};
+
+/// The baseline the thesis compares against.
+pub(super) const BASELINE: &str = "rule-cdcs";
+
+/// One chart to draw: its file (relative) and how.
+pub(super) type Job<'a> = (
+    String,
+    Box<dyn Fn(&Path) -> Result<(), PlotError> + Send + Sync + 'a>,
+);
+
+/// What every section of the report reads: the run and its cases, sorted.
+pub(super) struct Shared<'a> {
+    pub(super) r: &'a ReportInput<'a>,
+    pub(super) c: Cases<'a>,
+    /// Cycles whose DP ends on the SoC target.
+    pub(super) active: Vec<&'a str>,
+    /// Cycles within the electric range.
+    pub(super) inactive: Vec<&'a str>,
+    /// The strategies scored against the DP.
+    pub(super) scored: Vec<&'a str>,
+    /// The sweep's `s_sustain`, when it ran.
+    pub(super) s_sustain: Option<f64>,
+}
+
+impl<'a> Shared<'a> {
+    pub(super) fn new(r: &'a ReportInput<'a>) -> Self {
+        let c = Cases::new(r.cases, r.model.vehicle.config.battery.soc_final);
+        Shared {
+            active: c.active_cycles(),
+            inactive: c.inactive_cycles(),
+            scored: c.scored(),
+            s_sustain: r.sweep.map(|s| s.s_sustain),
+            r,
+            c,
+        }
+    }
+}
+
+/// The colour of a strategy, the same in every chart.
+pub(super) fn color_of(strategy: &str) -> RGBColor {
+    match strategy {
+        "dp" => BLACK,
+        "pmp" => PALETTE[9],
+        "ecms-blended" => PALETTE[0],
+        "ecms-cdcs" => PALETTE[1],
+        "aecms" => PALETTE[2],
+        "rule-cdcs" => PALETTE[3],
+        "ecms-const" => PALETTE[4],
+        _ => PALETTE[5],
+    }
+}
