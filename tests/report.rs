@@ -1,7 +1,8 @@
 //! The report's derived series agree with the simulator's metrics.
 
 use emsbench::model::Model;
-use emsbench::report::tables::{cumulative_fuel, cumulative_loss, s_stats};
+use emsbench::report::sections::factors::s_stats;
+use emsbench::report::sections::per_cycle::{cumulative_fuel, cumulative_loss};
 use emsbench::sim::{self, SimOptions};
 use emsbench::strategy;
 use emsbench::vehicle::Vehicle;

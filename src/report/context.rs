@@ -19,9 +19,21 @@ pub(super) type Job<'a> = (
     Box<dyn Fn(&Path) -> Result<(), PlotError> + Send + Sync + 'a>,
 );
 
+/// The document as the sections write it: the markdown, and the charts it
+/// links to, drawn after the last section.
+#[derive(Default)]
+pub(super) struct Doc<'a> {
+    /// The markdown so far.
+    pub(super) md: String,
+    /// The charts the markdown links to.
+    pub(super) jobs: Vec<Job<'a>>,
+}
+
 /// What every section of the report reads: the run and its cases, sorted.
 pub(super) struct Shared<'a> {
+    /// The run.
     pub(super) r: &'a ReportInput<'a>,
+    /// Its cases, by cycle and strategy.
     pub(super) c: Cases<'a>,
     /// Cycles whose DP ends on the SoC target.
     pub(super) active: Vec<&'a str>,
