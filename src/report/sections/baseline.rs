@@ -34,10 +34,9 @@ pub struct VsBaseline {
     pub ah_mean_pct: Option<f64>,
 }
 
-/// Changes of every scored strategy (and the DP) against rule-cdcs over the
-/// target-active cycles (thesis Table 6.4).
-pub fn vs_baseline(c: &Cases) -> Vec<VsBaseline> {
-    let cycles = c.active_cycles();
+/// Changes of every scored strategy (and the DP) against rule-cdcs over
+/// `cycles` (the report's: those whose DP ends on the target; thesis Table 6.4).
+pub fn vs_baseline(c: &Cases, cycles: &[&str]) -> Vec<VsBaseline> {
     c.strategies()
         .into_iter()
         .filter(|&s| s != BASELINE)
@@ -80,7 +79,7 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
              throughput `∫|i| dt` says how much more the battery is cycled: losses grow \
              with it and with the current's peaks.\n\n",
         );
-        let vs = vs_baseline(c);
+        let vs = vs_baseline(c, active);
         let summary_head: Vec<String> = [
             "strategy",
             "mean fuel %",

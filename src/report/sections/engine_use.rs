@@ -15,10 +15,9 @@ use crate::vehicle::RPM;
 
 /// Cycle the single-cycle figures (operating points, machine use) are drawn for:
 /// trip1 (the thesis's figure 6.1) if it ran, else the first cycle beyond the
-/// electric range, else the first cycle with a DP.
-fn featured<'a>(c: &Cases<'a>) -> Option<&'a str> {
+/// electric range (of `active`, the run's), else the first cycle with a DP.
+fn featured<'a>(c: &Cases<'a>, active: &[&'a str]) -> Option<&'a str> {
     let cycles = c.cycles();
-    let active = c.active_cycles();
     cycles
         .iter()
         // trip1 where the engine runs on it (beyond the electric range), else
@@ -158,69 +157,71 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
     let md = &mut doc.md;
     let r = sh.r;
     let c = &sh.c;
-    let line = Some(best_line(r.model));
-    if let Some(cy) =
-        featured(c).filter(|cy| !map_panels(c, cy, &None, &r.model.vehicle.engine).is_empty())
-    {
-        let _ = writeln!(
-            md,
-            "## How the engine and the motors are used ({})\n",
-            md_escape(cy)
-        );
-        md.push_str(
-            "Engine-on operating points of each strategy over the fuel map's brake-efficiency \
-             contours with the best-efficiency line (the least-fuel speed and torque at each \
-             power; for a series genset, of engine and generator together), and the speed \
-             profile coloured by which machine delivers the traction \
-             power (thesis figure 6.1: EM where it gives at least twice the engine's power, \
-             ICE for the reverse).\n\n",
-        );
-        let panels = map_panels(c, cy, &line, &r.model.vehicle.engine);
-        md.push_str(
-            "Distance of each strategy's engine-on points to the engine's own \
-             best-efficiency line at equal shaft power: the mean speed distance, and the \
-             fuel burnt above what the line's points would burn for the same powers.\n\n\
-             | strategy | engine-on steps | mean distance [rpm] | fuel above the line |\n\
-             |---|---|---|---|\n",
-        );
-        for s in c.strategies() {
-            let Some(t) = c.trajectory(cy, s) else {
-                continue;
-            };
-            let on: Vec<(f64, f64)> = t
-                .points
-                .iter()
-                .filter(|p| p.engine_on)
-                .map(|p| (p.engine_radps, p.engine_torque_nm))
-                .collect();
-            if let Some((dw, extra)) = r.model.vehicle.engine.distance_to_best_line(&on) {
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {:.0} | {:+.2} % |",
-                    md_escape(s),
-                    on.len(),
-                    dw / crate::vehicle::RPM,
-                    100.0 * extra
-                );
-            }
-        }
-        md.push('\n');
-        let n = panels.len().max(1);
-        let cols = if n > 1 { 2 } else { 1 };
-        let grid_rows = n.div_ceil(cols);
-        let file = chart_path(&format!("engine_map_{}", file_stem(cy)));
-        image(md, "engine operating points", &file);
-        let grid = plot::EfficiencyGrid::of(&r.model.vehicle.engine);
-        doc.jobs.push((
-            file,
-            Box::new(move |p| plot::engine_map_panels(&grid, &panels, (grid_rows, cols), p)),
-        ));
-        let charts = machine_use_panels(c, cy);
-        let file = chart_path(&format!("machine_use_{}", file_stem(cy)));
-        image(md, "which machine drives", &file);
-        doc.jobs.push((
-            file,
-            Box::new(move |p| plot::panels(&charts, (grid_rows, cols), (800, 450), p)),
-        ));
+    let Some(cy) = featured(c, &sh.active) else {
+        return;
+    };
+    let panels = map_panels(c, cy, &Some(best_line(r.model)), &r.model.vehicle.engine);
+    // No case on it finished: there is nothing to show.
+    if panels.is_empty() {
+        return;
     }
+    let _ = writeln!(
+        md,
+        "## How the engine and the motors are used ({})\n",
+        md_escape(cy)
+    );
+    md.push_str(
+        "Engine-on operating points of each strategy over the fuel map's brake-efficiency \
+         contours with the best-efficiency line (the least-fuel speed and torque at each \
+         power; for a series genset, of engine and generator together), and the speed \
+         profile coloured by which machine delivers the traction \
+         power (thesis figure 6.1: EM where it gives at least twice the engine's power, \
+         ICE for the reverse).\n\n",
+    );
+    md.push_str(
+        "Distance of each strategy's engine-on points to the engine's own \
+         best-efficiency line at equal shaft power: the mean speed distance, and the \
+         fuel burnt above what the line's points would burn for the same powers.\n\n\
+         | strategy | engine-on steps | mean distance [rpm] | fuel above the line |\n\
+         |---|---|---|---|\n",
+    );
+    for s in c.strategies() {
+        let Some(t) = c.trajectory(cy, s) else {
+            continue;
+        };
+        let on: Vec<(f64, f64)> = t
+            .points
+            .iter()
+            .filter(|p| p.engine_on)
+            .map(|p| (p.engine_radps, p.engine_torque_nm))
+            .collect();
+        if let Some((dw, extra)) = r.model.vehicle.engine.distance_to_best_line(&on) {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.0} | {:+.2} % |",
+                md_escape(s),
+                on.len(),
+                dw / RPM,
+                100.0 * extra
+            );
+        }
+    }
+    md.push('\n');
+    let n = panels.len().max(1);
+    let cols = if n > 1 { 2 } else { 1 };
+    let grid_rows = n.div_ceil(cols);
+    let file = chart_path(&format!("engine_map_{}", file_stem(cy)));
+    image(md, "engine operating points", &file);
+    let grid = plot::EfficiencyGrid::of(&r.model.vehicle.engine);
+    doc.jobs.push((
+        file,
+        Box::new(move |p| plot::engine_map_panels(&grid, &panels, (grid_rows, cols), p)),
+    ));
+    let charts = machine_use_panels(c, cy);
+    let file = chart_path(&format!("machine_use_{}", file_stem(cy)));
+    image(md, "which machine drives", &file);
+    doc.jobs.push((
+        file,
+        Box::new(move |p| plot::panels(&charts, (grid_rows, cols), (800, 450), p)),
+    ));
 }

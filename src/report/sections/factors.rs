@@ -81,12 +81,12 @@ pub struct FactorValidation {
     pub estimates: Vec<FactorEstimate>,
 }
 
-/// Compares the estimates of s with PMP's s0 on every target-active cycle:
+/// Compares the estimates of s with PMP's s0 on each of `cycles` (the report's:
+/// those whose DP ends on the target):
 /// the DP's co-state converted to s (mean over the trip), the sweep's
 /// s_sustain, ecms-blended's s(t), ecms-cdcs's s(t) in its charge-sustaining
 /// phase (in charge depletion it is pushed to 0 by design) and aecms's s(t).
-pub fn factor_validation(c: &Cases, s_sustain: Option<f64>) -> FactorValidation {
-    let cycles = c.active_cycles();
+pub fn factor_validation(c: &Cases, cycles: &[&str], s_sustain: Option<f64>) -> FactorValidation {
     let pmp_s0: Vec<Option<f64>> = cycles
         .iter()
         .map(|cy| c.row(cy, "pmp").and_then(|r| r.s0))
@@ -201,7 +201,7 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
     let c = &sh.c;
     let s_sustain = sh.s_sustain;
     md.push_str("## Equivalence-factor validation\n\n");
-    let v = factor_validation(c, s_sustain);
+    let v = factor_validation(c, &sh.active, s_sustain);
     if v.cycles.is_empty() || v.pmp_s0.iter().all(Option::is_none) {
         md.push_str("Needs PMP and at least one cycle beyond the electric range.\n\n");
     } else {

@@ -28,9 +28,9 @@ pub struct GapAverage {
     pub cycles: usize,
 }
 
-/// Mean and largest gap of each scored strategy over the target-active cycles.
-pub fn gap_averages(c: &Cases) -> Vec<GapAverage> {
-    let cycles = c.active_cycles();
+/// Mean and largest gap of each scored strategy over `cycles` (the report's:
+/// those whose DP ends on the target).
+pub fn gap_averages(c: &Cases, cycles: &[&str]) -> Vec<GapAverage> {
     c.scored()
         .into_iter()
         .map(|s| {
@@ -141,7 +141,7 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) -> Vec
     let inactive = &sh.inactive;
     let scored = &sh.scored;
     md.push_str("## Gap to the optimum\n\n");
-    let averages = gap_averages(c);
+    let averages = gap_averages(c, active);
     if active.is_empty() {
         md.push_str(
             "No cycle of this run ends on the SoC target under the DP (all are within the \

@@ -62,17 +62,9 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
     let md = &mut doc.md;
     let c = &sh.c;
     let trips = active_trips(sh);
-    md.push_str(
-        "## Where the battery losses come from
-
-",
-    );
+    md.push_str("## Where the battery losses come from\n\n");
     if trips.is_empty() || !c.strategies().contains(&BASELINE) {
-        md.push_str(
-            "Needs rule-cdcs and trips beyond the electric range.
-
-",
-        );
+        md.push_str("Needs rule-cdcs and trips beyond the electric range.\n\n");
         return;
     }
     md.push_str(
