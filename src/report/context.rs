@@ -8,6 +8,7 @@ use plotters::prelude::{RGBColor, BLACK};
 
 use super::cases::Cases;
 use super::ReportInput;
+use crate::analysis::losses::{self, ModeSplit};
 use crate::plot::{PlotError, PALETTE};
 
 /// The baseline the thesis compares against.
@@ -43,19 +44,39 @@ pub(super) struct Shared<'a> {
     pub(super) scored: Vec<&'a str>,
     /// The sweep's `s_sustain`, when it ran.
     pub(super) s_sustain: Option<f64>,
+    /// Each finished case's battery figures by operating mode, by cycle and
+    /// strategy: the losses and the layout sections both read them.
+    splits: Vec<(&'a str, &'a str, ModeSplit)>,
 }
 
 impl<'a> Shared<'a> {
     pub(super) fn new(r: &'a ReportInput<'a>) -> Self {
         let c = Cases::new(r.cases, r.model.vehicle.config.battery.soc_final);
+        let mut splits = Vec::new();
+        for cy in c.cycles() {
+            for s in c.strategies() {
+                if let Some(t) = c.trajectory(cy, s) {
+                    splits.push((cy, s, losses::split(t)));
+                }
+            }
+        }
         Shared {
             active: c.active_cycles(),
             inactive: c.inactive_cycles(),
             scored: c.scored(),
             s_sustain: r.sweep.map(|s| s.s_sustain),
+            splits,
             r,
             c,
         }
+    }
+
+    /// The battery figures by mode of a finished case (one with a trajectory).
+    pub(super) fn split(&self, cycle: &str, strategy: &str) -> Option<&ModeSplit> {
+        self.splits
+            .iter()
+            .find(|(cy, s, _)| *cy == cycle && *s == strategy)
+            .map(|(_, _, m)| m)
     }
 }
 

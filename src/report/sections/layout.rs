@@ -88,9 +88,8 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
             .strategies()
             .iter()
             .filter_map(|s| {
-                let (ta, tb) = (c.trajectory(a, s)?, c.trajectory(b, s)?);
-                let (ma, mb) = (losses::split(ta), losses::split(tb));
-                layout.push((s.to_string(), ma.clone(), mb.clone()));
+                let (ma, mb) = (sh.split(a, s)?, sh.split(b, s)?);
+                layout.push((s.to_string(), ma, mb));
                 Some(vec![
                     s.to_string(),
                     format!("{:.2}", ma.energy_kwh[lo]),

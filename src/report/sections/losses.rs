@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::analysis::losses;
-use crate::report::cases::Cases;
 use crate::report::context::{Doc, Shared, BASELINE};
 use crate::report::markdown::{chart_path, file_stem, image, table};
 
@@ -20,17 +19,17 @@ fn active_trips<'a>(sh: &'a Shared<'a>) -> Vec<&'a str> {
 }
 
 /// Battery figures by mode, summed over `cycles`, for strategy `s`.
-fn split_over(c: &Cases, cycles: &[&str], s: &str) -> Option<losses::ModeSplit> {
+fn split_over(sh: &Shared, cycles: &[&str], s: &str) -> Option<losses::ModeSplit> {
     let mut total = losses::ModeSplit::zero();
     for cy in cycles {
-        total.add(&losses::split(c.trajectory(cy, s)?));
+        total.add(sh.split(cy, s)?);
     }
     Some(total)
 }
 
 /// A table of the battery loss by mode per strategy (and Ah), with the
 /// change against rule-cdcs.
-fn losses_table(md: &mut String, c: &Cases, cycles: &[&str]) {
+fn losses_table(md: &mut String, sh: &Shared, cycles: &[&str]) {
     let mut head = vec!["strategy".to_string()];
     head.extend(losses::MODES.iter().map(|m| format!("{} kJ", m.label())));
     head.extend([
@@ -39,12 +38,13 @@ fn losses_table(md: &mut String, c: &Cases, cycles: &[&str]) {
         "Ah".to_string(),
         "Δ Ah".to_string(),
     ]);
-    let base = split_over(c, cycles, BASELINE).map(|b| b.totals());
+    let c = &sh.c;
+    let base = split_over(sh, cycles, BASELINE).map(|b| b.totals());
     let rows: Vec<Vec<String>> = c
         .strategies()
         .iter()
         .filter_map(|s| {
-            let m = split_over(c, cycles, s)?;
+            let m = split_over(sh, cycles, s)?;
             let (l, a) = m.totals();
             let mut row = vec![s.to_string()];
             row.extend(m.loss_kj.iter().map(|v| format!("{v:.0}")));
@@ -74,16 +74,16 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
          engine (engine on, battery charging, not braking) and regeneration (braking, \
          battery charging). Summed over the trips beyond the electric range:\n\n",
     );
-    losses_table(md, c, &trips);
+    losses_table(md, sh, &trips);
     // The explanation, from the numbers: where ECMS's extra loss arises.
-    if let Some(base) = split_over(c, &trips, BASELINE) {
+    if let Some(base) = split_over(sh, &trips, BASELINE) {
         let mut said = Vec::new();
         for s in c
             .scored()
             .iter()
             .filter(|s| s.starts_with("ecms") || **s == "aecms" || **s == "dp")
         {
-            let Some(m) = split_over(c, &trips, s) else {
+            let Some(m) = split_over(sh, &trips, s) else {
                 continue;
             };
             let (l, _) = m.totals();
@@ -115,7 +115,7 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
             .scored()
             .iter()
             .filter_map(|s| {
-                let m = split_over(c, &trips, s)?;
+                let m = split_over(sh, &trips, s)?;
                 (m.time_s[hi] > 0.0).then(|| {
                     format!(
                         "{s} {:.0} A at ≥ 100 km/h against {:.0} A below",
@@ -153,7 +153,7 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
     // Per-trip tables for the thesis's long trip and the longest.
     for t in ["trip1", "trip4"].iter().filter(|t| trips.contains(t)) {
         let _ = writeln!(md, "**{t}**, battery loss by mode [kJ]:\n");
-        losses_table(md, c, &[t]);
+        losses_table(md, sh, &[t]);
     }
     // A stacked bar per trip.
     let palette = crate::plot::PALETTE;
@@ -163,10 +163,8 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
             .into_iter()
             .filter(|s| c.trajectory(t, s).is_some())
             .collect();
-        let splits: Vec<losses::ModeSplit> = strategies
-            .iter()
-            .filter_map(|s| c.trajectory(t, s).map(losses::split))
-            .collect();
+        let splits: Vec<&losses::ModeSplit> =
+            strategies.iter().filter_map(|s| sh.split(t, s)).collect();
         let bars = crate::plot::StackedBars {
             title: format!("{t}: battery loss ∫R·i² dt by operating mode"),
             x_label: "strategy".into(),
