@@ -32,52 +32,11 @@ pub use power_split::PowerSplit;
 pub use series::Series;
 pub use through_the_road::ThroughTheRoad;
 
-use serde::{Deserialize, Serialize};
-
 use crate::error::CannotFollow;
 use crate::vehicle::{Engine, Machine, Vehicle, VehicleConfig};
-
-/// The powertrain layouts, as the vehicle file's `powertrain.kind` names them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Kind {
-    /// Parallel through the road: engine on one axle, motor on the other.
-    #[default]
-    ThroughTheRoad,
-    /// P2 parallel: the motor between a disconnect clutch and the gearbox.
-    P2,
-    /// Series: an engine–generator set and a traction motor.
-    Series,
-    /// Power-split (THS-II): a planetary gear set joins engine, generator and
-    /// the ring gear with the motor.
-    PowerSplit,
-}
-
-impl Kind {
-    /// Every kind, in the order `emsbench vehicle --kind` lists them.
-    pub const ALL: [Kind; 4] = [
-        Kind::ThroughTheRoad,
-        Kind::P2,
-        Kind::Series,
-        Kind::PowerSplit,
-    ];
-
-    /// The name in vehicle files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Kind::ThroughTheRoad => "through-the-road",
-            Kind::P2 => "p2",
-            Kind::Series => "series",
-            Kind::PowerSplit => "power-split",
-        }
-    }
-}
-
-impl std::fmt::Display for Kind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
+// The layouts' names belong to the vehicle file (`powertrain.kind`), so that
+// the vehicle never uses this module.
+pub use crate::vehicle::Kind;
 
 /// What a layout calls the parts of its operating points: trajectory CSV
 /// columns and chart labels.

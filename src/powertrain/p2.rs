@@ -21,22 +21,12 @@ use super::through_the_road::levels;
 use super::{machine_point, CandidateTable, Control, Mode, OperatingPoint, StepData};
 use crate::vehicle::table::Table1;
 use crate::vehicle::{Gearbox, Machine, Vehicle, VehicleConfig, RPM};
-use serde::{Deserialize, Serialize};
+// Defined with the vehicle file's `control.gear_choice`, so that the vehicle
+// never uses this module.
+pub use crate::vehicle::GearChoice;
 
 /// Engine torque below zero by at most this is rounding and is taken as zero [Nm].
 const TORQUE_TOL_NM: f64 = 1e-9;
-
-/// Which gears the optimiser may choose.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum GearChoice {
-    /// Every gear the speed limits allow: the DP, the PMP and ECMS minimise
-    /// over gears too.
-    #[default]
-    Free,
-    /// The shift schedule's gear only (as a conventional automatic shifts).
-    Schedule,
-}
 
 /// The layout's components and control grid.
 #[derive(Debug, Clone, PartialEq)]

@@ -20,9 +20,8 @@ use std::fmt::Write as _;
 
 use yaml_rust2::{Yaml, YamlLoader};
 
-use super::config::{ChassisConfig, VehicleConfig};
+use super::config::{ChassisConfig, Kind, VehicleConfig};
 use crate::error::VehicleError;
-use crate::powertrain::Kind;
 
 /// FASTSim 3's default air density [kg/m³].
 pub const FASTSIM_AIR_DENSITY_KGPM3: f64 = 1.172;

@@ -19,8 +19,8 @@ pub mod table;
 pub use battery::{current_a, Battery, BatteryLimit, BatteryStep, BatteryWeights};
 pub use config::{
     BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig, EngineConfig,
-    FactorsConfig, GearboxConfig, GensetConfig, MachineConfig, MapConfig, PlanetaryConfig,
-    PowertrainConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
+    FactorsConfig, GearChoice, GearboxConfig, GensetConfig, Kind, MachineConfig, MapConfig,
+    PlanetaryConfig, PowertrainConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
 };
 
 /// A vehicle's equivalence factors (see [`FactorsConfig`]).
