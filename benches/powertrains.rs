@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         println!(
             "{} ({}): busiest step {busiest} of wltc3b, {n} candidates; {mean:.1} per step on average",
             e.name,
-            model.vehicle.powertrain.kind()
+            model.powertrain.kind()
         );
         table.throughput(Throughput::Elements(n as u64));
         table.bench_with_input(BenchmarkId::new("one_step", e.name), &model, |b, m| {
@@ -61,7 +61,7 @@ fn bench(c: &mut Criterion) {
     }
     let udds = cycle::builtin("udds").expect("built in");
     for (name, model) in &models {
-        if model.vehicle.powertrain.kind() != emsbench::powertrain::Kind::PowerSplit {
+        if model.powertrain.kind() != emsbench::powertrain::Kind::PowerSplit {
             continue;
         }
         let p = Problem::build(model, &udds, 0.001).expect("feasible");

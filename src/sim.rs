@@ -522,7 +522,7 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
         let v = &self.model.vehicle;
         let k = self.k;
         let step = v.battery.step(self.soc, table.power_w[i], table.dt_s())?;
-        let op = table.operating_point_on(&v.powertrain, i);
+        let op = table.operating_point_on(&self.model.powertrain, i);
         if let Some(s) = s {
             self.s_sum += s;
             self.s_count += 1;
@@ -566,7 +566,6 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
     /// when the caller began, for the runtime.
     pub fn finish(mut self, strategy: &str, started: Instant) -> SimResult {
         let n = self.k;
-        let v = &self.model.vehicle;
         self.samples.push(Sample {
             time_s: self.cycle.time_s()[n],
             distance_m: self.distance_m,
@@ -587,7 +586,7 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             points: self.points,
             battery: self.battery,
             starts: self.starts,
-            labels: v.powertrain.labels(),
+            labels: self.model.powertrain.labels(),
         };
         let mut metrics = metrics(
             &self.model,

@@ -157,7 +157,7 @@ fn the_library_imports_are_what_the_importer_writes() {
         for k in [ImportKind::P2, ImportKind::PowerSplit] {
             let (t, _) = source(vehicle).import(k).unwrap();
             let v = Vehicle::from_config(VehicleConfig::from_toml(&t, "import").unwrap()).unwrap();
-            assert_eq!(v.powertrain.kind(), k.kind());
+            assert_eq!(Model::new(v).powertrain.kind(), k.kind());
         }
         // The battery resistances lose what FASTSim loses at the matching power.
         let v = 250.0;

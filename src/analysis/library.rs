@@ -137,7 +137,7 @@ pub fn library_row(name: &str, v: &Vehicle) -> Result<LibraryRow, crate::error::
     Ok(LibraryRow {
         name: name.to_string(),
         title: v.config.name.clone(),
-        kind: v.powertrain.kind().to_string(),
+        kind: v.config.powertrain.kind.to_string(),
         mass_kg: v.chassis.mass_kg,
         battery_kwh,
         usable_kwh,

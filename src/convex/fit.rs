@@ -196,7 +196,8 @@ mod tests {
 
     #[test]
     fn the_builtin_maps_are_close_to_convex_quadratics() {
-        let v = Vehicle::builtin();
+        let model = crate::model::Model::new(Vehicle::builtin());
+        let v = &model.vehicle;
         for rpm in [1000.0, 2000.0, 3500.0] {
             let f = engine_fit(&v.engine, rpm * RPM).unwrap();
             let p_max = f.x_max;
@@ -208,7 +209,7 @@ mod tests {
                 "marginal fuel per engine power: {f:?}"
             );
         }
-        let p = v.powertrain.through_the_road().unwrap();
+        let p = model.powertrain.through_the_road().unwrap();
         for (m, w) in [(&p.motor, 300.0), (&p.isg, 400.0)] {
             let f = machine_fit(m, w).unwrap();
             // Driving draws more than the shaft power, generating returns less.

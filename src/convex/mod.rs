@@ -76,7 +76,7 @@ impl ComponentFits {
     /// through-the-road, whose machines the fits do not know.
     pub fn of(model: &Model, tables: &[CandidateTable], engine_on: &[bool]) -> Option<Self> {
         let v = &model.vehicle;
-        let p = v.powertrain.through_the_road()?;
+        let p = model.powertrain.through_the_road()?;
         let steps: Vec<(&through_the_road::Step, bool)> = tables
             .iter()
             .zip(engine_on)

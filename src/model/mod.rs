@@ -13,6 +13,7 @@ use rayon::prelude::*;
 
 use crate::cycle::DriveCycle;
 use crate::error::CannotFollow;
+use crate::powertrain::Powertrain;
 use crate::vehicle::Vehicle;
 
 /// The model: a vehicle with its powertrain and control discretisation.
@@ -20,12 +21,19 @@ use crate::vehicle::Vehicle;
 pub struct Model {
     /// The vehicle.
     pub vehicle: Vehicle,
+    /// Its layout, built from its file: the components beyond engine, battery
+    /// and chassis, and its control grid.
+    pub powertrain: Powertrain,
 }
 
 impl Model {
     /// The model of a vehicle with its own control grid.
     pub fn new(vehicle: Vehicle) -> Self {
-        Model { vehicle }
+        let powertrain = Powertrain::from_config(&vehicle.config, &vehicle.engine);
+        Model {
+            vehicle,
+            powertrain,
+        }
     }
 
     /// The wheel demand of step `k` of a cycle.
@@ -42,8 +50,8 @@ impl Model {
         k: usize,
         time_s: f64,
     ) -> Result<(), CannotFollow> {
-        let v = &self.vehicle;
-        v.powertrain.fill(v, demand, table, k, time_s)
+        self.powertrain
+            .fill(&self.vehicle, demand, table, k, time_s)
     }
 
     /// Prepares step `k` of a cycle into `table` and lists its candidates, reusing

@@ -322,16 +322,6 @@ impl Powertrain {
         }
     }
 
-    /// The electric machines with the file sections they come from.
-    pub fn machine_sections(&self) -> Vec<(&'static str, &Machine)> {
-        match self {
-            Powertrain::ThroughTheRoad(p) => vec![("motor", &p.motor), ("isg", &p.isg)],
-            Powertrain::P2(p) => vec![("motor", &p.motor)],
-            Powertrain::Series(p) => vec![("motor", &p.motor), ("generator", &p.generator)],
-            Powertrain::PowerSplit(p) => vec![("motor", &p.motor), ("generator", &p.generator)],
-        }
-    }
-
     /// The layout.
     pub fn kind(&self) -> Kind {
         match self {

@@ -181,7 +181,7 @@ pub fn factor_chart(c: &Cases, cycle: &str, s_sustain: Option<f64>) -> Chart {
 /// best-efficiency line (engine and generator), or the engine's own (rpm, Nm).
 pub fn best_line(model: &crate::model::Model) -> (String, Vec<(f64, f64)>) {
     let v = &model.vehicle;
-    match &v.powertrain {
+    match &model.powertrain {
         crate::powertrain::Powertrain::Series(s) => (
             "genset best-efficiency line".to_string(),
             s.line

@@ -474,7 +474,7 @@ fn section_convex<'a>(md: &mut String, sh: &'a Shared<'a>) {
              hull vertices (the smooth fuel model of `--fuel-model quadratic`), in g per \
              step.\n\n",
         );
-        if sh.r.model.vehicle.powertrain.through_the_road().is_none() {
+        if sh.r.model.powertrain.through_the_road().is_none() {
             md.push_str(
                 "The component fits know the through-the-road car's machines only (rear \
                  motor, ISG): on this layout their columns are empty; the programme itself \

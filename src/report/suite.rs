@@ -64,7 +64,7 @@ pub fn rows(vehicles: &[SuiteVehicle]) -> Vec<SuiteRow> {
             }
             SuiteRow {
                 vehicle: v.name.to_string(),
-                kind: v.model.vehicle.powertrain.kind().to_string(),
+                kind: v.model.powertrain.kind().to_string(),
                 problem: if plug_in {
                     "plug-in".into()
                 } else {

@@ -217,7 +217,7 @@ impl<'a> Layout<'a> {
     fn of(ctx: &'a StepContext) -> Option<Self> {
         let t = ctx.table;
         let v = &ctx.model.vehicle;
-        match (&v.powertrain, &t.step) {
+        match (&ctx.model.powertrain, &t.step) {
             (Powertrain::ThroughTheRoad(p), StepData::ThroughTheRoad(s)) => {
                 Some(Layout::ThroughTheRoad(p, s))
             }

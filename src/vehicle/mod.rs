@@ -8,7 +8,10 @@
 //!   electrical power `T·ω + P_loss`.
 //! - Gearbox: ratios, efficiencies and the shift schedule.
 //! - Battery: see [`battery`].
-//! - The layout that joins them, with its control grid: [`crate::powertrain`].
+//!
+//! The layout that joins them, with its control grid, is built from a vehicle
+//! by [`crate::powertrain`] (held by [`crate::model::Model`]); the vehicle never
+//! uses it.
 
 pub mod battery;
 mod config;
@@ -28,7 +31,6 @@ pub type Factors = FactorsConfig;
 use table::{grid, Map2, Table1};
 
 use crate::error::VehicleError;
-use crate::powertrain::Powertrain;
 
 /// rpm → rad/s.
 pub const RPM: f64 = std::f64::consts::PI / 30.0;
@@ -219,8 +221,6 @@ pub struct Vehicle {
     pub engine: Engine,
     /// Battery.
     pub battery: Battery,
-    /// The layout: its other components and its control grid.
-    pub powertrain: Powertrain,
     /// Its equivalence factors, from the file's `[factors]` or derived by a
     /// sweep (`analysis::vehicle_factors`); `None` until then.
     pub factors: Option<Factors>,
@@ -359,7 +359,6 @@ impl Vehicle {
         };
         Vehicle {
             chassis: config.chassis.clone(),
-            powertrain: Powertrain::from_config(&config, &engine),
             engine,
             battery,
             factors: config.factors,
@@ -373,17 +372,14 @@ impl Vehicle {
         let mut c = self.config.clone();
         c.engine.fuel_map = Some(map_to_config(&self.engine.fuel_gps));
         c.engine.efficiency_curve = None;
-        for (section, machine) in self.powertrain.machine_sections() {
-            let m = match section {
-                "motor" => Some(&mut c.motor),
-                "isg" => c.isg.as_mut(),
-                "generator" => c.generator.as_mut(),
-                _ => None,
-            };
-            if let Some(m) = m {
-                m.loss_map = Some(map_to_config(&machine.loss_w));
-                m.efficiency_curve = None;
-            }
+        // The machine sections a file has are its layout's (validated), each
+        // built as the layout builds it.
+        for m in [Some(&mut c.motor), c.isg.as_mut(), c.generator.as_mut()]
+            .into_iter()
+            .flatten()
+        {
+            m.loss_map = Some(map_to_config(&Machine::from_config(m).loss_w));
+            m.efficiency_curve = None;
         }
         c
     }
@@ -409,10 +405,9 @@ mod tests {
     #[test]
     fn default_components_match_their_documented_figures() {
         let v = Vehicle::builtin();
-        let p = v.powertrain.through_the_road().unwrap();
-        let em = peak_efficiency(&p.motor);
+        let em = peak_efficiency(&Machine::from_config(&v.config.motor));
         assert!((0.93..=0.955).contains(&em), "EM peak efficiency {em}");
-        let isg = peak_efficiency(&p.isg);
+        let isg = peak_efficiency(&Machine::from_config(v.config.isg.as_ref().unwrap()));
         assert!((0.88..=0.95).contains(&isg), "ISG peak efficiency {isg}");
         // Rated power 158 kW within 1 %.
         let p_max = (0..=370)
@@ -442,10 +437,10 @@ mod tests {
             assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} {b}");
         }
         let (a, b) = (
-            v.powertrain.through_the_road().unwrap(),
-            again.powertrain.through_the_road().unwrap(),
+            Machine::from_config(&v.config.motor),
+            Machine::from_config(&again.config.motor),
         );
-        assert_eq!(a.motor.loss_w.z(), b.motor.loss_w.z());
+        assert_eq!(a.loss_w.z(), b.loss_w.z());
         let text = v.config_with_maps().to_toml();
         VehicleConfig::from_toml(&text, "maps").unwrap();
         // With a fuel map the Willans fields are not needed …
