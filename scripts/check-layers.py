@@ -9,10 +9,16 @@
    layer cannot use each other either.
 3. No circle between files: every `crate::a::b::c` or `super::x` path is
    resolved to the file that defines it (the longest prefix that is a file);
-   the graph of files must have no cycle. A file's use of its own parent
-   module (`super::Item` from a child, a parent's `pub use child::…`) is the
-   one exception: Rust's module tree puts a child's shared types in its
-   parent, and that edge is the tree itself, not a circle.
+   the graph of files must have no cycle. A file's use of a module it lies
+   in, or that lies in it (`super::Item` from a child, a parent's
+   `pub use child::…`), is the one exception: Rust's module tree puts a
+   child's shared types in its parent, and that edge is the tree itself, not
+   a circle.
+
+Paths are read from the code as text: comments are skipped, a use group
+gives each of its members (nested, or broken over lines), and `super::`
+counts from the file's module, also inside an inline `mod` (a simplification:
+a test module's `use super::*` names its own file either way).
 
 The command line's files (src/main.rs, src/cli/) are the top layer of the
 binary; `crate::` there is the binary's own crate, so rules 2 and 3 apply to
@@ -27,9 +33,9 @@ from pathlib import Path
 # Lowest first. A module may use its own layer and every layer below it.
 LAYERS = [
     ["error", "limits"],
-    ["cycle", "vehicle", "powertrain", "io"],
+    ["cycle", "vehicle", "io"],
     ["plot"],
-    ["model"],
+    ["powertrain", "model"],
     ["sim"],
     ["strategy"],
     ["solver", "analysis"],
@@ -42,8 +48,10 @@ LAYERS = [
 LEVEL = {m: i for i, layer in enumerate(LAYERS) for m in layer}
 BINARY = {"main", "cli"}
 
-PATH_RE = re.compile(r"\b(crate|super)((?:::[A-Za-z_][A-Za-z0-9_]*)+)")
-GROUP_RE = re.compile(r"\b(crate|super)((?:::[A-Za-z_][A-Za-z0-9_]*)*)::\{([^}]*)\}")
+# A path, and whether it opens a use group (`crate::a::{`): a group's prefix
+# is not a use of its own, its members are.
+PATH_RE = re.compile(r"\b(crate|super)((?:::[A-Za-z_][A-Za-z0-9_]*)+)(::\{)?")
+GROUP_RE = re.compile(r"\b(crate|super)((?:::[A-Za-z_][A-Za-z0-9_]*)*)::\{")
 
 
 def module_path(path, src):
@@ -55,26 +63,58 @@ def module_path(path, src):
     return tuple(parts)
 
 
-def code_lines(path):
-    """The file's lines without comments and doc comments, numbered from 1."""
-    for n, line in enumerate(path.read_text().splitlines(), 1):
-        stripped = line.lstrip()
-        if stripped.startswith("//"):
+def code_text(path):
+    """The file's text without comments and doc comments (blanked, so that
+    every offset keeps its line)."""
+    lines = []
+    for line in path.read_text().splitlines():
+        if line.lstrip().startswith("//"):
+            line = ""
+        elif "\"" not in line:
+            line = line.split("//")[0]
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def segments(path):
+    """`a::b::self` → ["a", "b"]."""
+    return [s.strip() for s in path.split("::") if s.strip() not in ("", "self")]
+
+
+def group_members(body):
+    """The paths of a use group's body (`b, c::d as e, f::{g, h}`)."""
+    out, depth, start = [], 0, 0
+    for i, ch in enumerate(body + ","):
+        depth += {"{": 1, "}": -1}.get(ch, 0)
+        if ch != "," or depth:
             continue
-        yield n, line.split("//")[0] if "\"" not in line else line
+        member, start = body[start:i].strip(), i + 1
+        if "{" in member:
+            head, inner = member.split("{", 1)
+            out += [segments(head) + m for m in group_members(inner[: inner.rindex("}")])]
+        elif member:
+            out.append(segments(member.split(" as ")[0]))
+    return out
 
 
-def references(line):
-    """Every `crate::…` and `super::…` path of a line, as (root, [segments]);
-    a `use crate::a::{b, c::d}` group gives one path per member."""
+def references(text):
+    """Every `crate::…` and `super::…` path of a file's code, as (line, root,
+    [segments]); a use group, on one line or several (as rustfmt breaks long
+    ones), gives one path per member."""
+    def line(offset):
+        return text.count("\n", 0, offset) + 1
+
     out = []
-    for root, prefix, members in GROUP_RE.findall(line):
-        base = [s for s in prefix.split("::") if s]
-        for m in members.split(","):
-            segs = [s for s in m.strip().split(" as ")[0].split("::") if s and s != "self"]
-            out.append((root, base + segs))
-    for root, rest in PATH_RE.findall(line):
-        out.append((root, [s for s in rest.split("::") if s]))
+    for m in GROUP_RE.finditer(text):
+        depth, end = 1, m.end()
+        while depth and end < len(text):
+            depth += {"{": 1, "}": -1}.get(text[end], 0)
+            end += 1
+        base, body = segments(m.group(2)), text[m.end() : end - 1]
+        out += [(line(m.start()), m.group(1), base + segs) for segs in group_members(body)]
+    for m in PATH_RE.finditer(text):
+        if not m.group(3):
+            out.append((line(m.start()), m.group(1), segments(m.group(2))))
     return out
 
 
@@ -93,45 +133,46 @@ def main():
         if crate == "lib" and user != "lib" and user not in LEVEL:
             bad.append(f"{path}: module `{user}` has no layer in scripts/check-layers.py")
             continue
-        for n, line in code_lines(path):
-            for root, segs in references(line):
-                if root == "crate":
-                    target = segs
-                else:
-                    # `super` from a/b.rs (module a::b) is a; from a/mod.rs (a) it is the root.
-                    base = list(me[:-1])
-                    k = 0
-                    while k < len(segs) and segs[k] == "super":
-                        base = base[:-1]
-                        k += 1
-                    target = base + segs[k:]
-                if not target:
-                    continue
-                if crate == "bin" and target[0] not in BINARY:
-                    continue
-                # The file that defines the path: its longest module prefix.
-                hit = None
-                for j in range(len(target), 0, -1):
-                    m = tuple(target[:j])
-                    if m in mods and (crate == "bin") == (m[0] in BINARY):
-                        hit = m
-                        break
-                used_top = target[0]
-                if crate == "lib" and user != "lib" and root == "crate":
-                    if used_top in LEVEL and LEVEL[used_top] > LEVEL[user]:
-                        bad.append(f"{path.relative_to(src.parent)}:{n}: `{user}` uses higher `{used_top}`: {line.strip()}")
-                    if used_top in LEVEL and used_top != user:
-                        top_edges.setdefault(user, {}).setdefault(used_top, f"{path.relative_to(src.parent)}:{n}")
-                if hit is None or is_root_file:
-                    continue
-                other = mods[hit]
-                if other == path:
-                    continue
-                # A child's use of an ancestor module, or a module's use of its
-                # own descendants, is the module tree itself.
-                if me[: len(hit)] == hit or hit[: len(me)] == me:
-                    continue
-                file_edges[path].add(other)
+        text = code_text(path)
+        lines = text.splitlines()
+        for n, root, segs in references(text):
+            if root == "crate":
+                target = segs
+            else:
+                # `super` from a/b.rs (module a::b) is a; from a/mod.rs (a) it is the root.
+                base = list(me[:-1])
+                k = 0
+                while k < len(segs) and segs[k] == "super":
+                    base = base[:-1]
+                    k += 1
+                target = base + segs[k:]
+            if not target:
+                continue
+            if crate == "bin" and target[0] not in BINARY:
+                continue
+            # The file that defines the path: its longest module prefix.
+            hit = None
+            for j in range(len(target), 0, -1):
+                m = tuple(target[:j])
+                if m in mods and (crate == "bin") == (m[0] in BINARY):
+                    hit = m
+                    break
+            used_top = target[0]
+            if crate == "lib" and user != "lib" and root == "crate":
+                if used_top in LEVEL and LEVEL[used_top] > LEVEL[user]:
+                    bad.append(f"{path.relative_to(src.parent)}:{n}: `{user}` uses higher `{used_top}`: {lines[n - 1].strip()}")
+                if used_top in LEVEL and used_top != user:
+                    top_edges.setdefault(user, {}).setdefault(used_top, f"{path.relative_to(src.parent)}:{n}")
+            if hit is None or is_root_file:
+                continue
+            other = mods[hit]
+            if other == path:
+                continue
+            # A child's use of an ancestor module, or a module's use of its
+            # own descendants, is the module tree itself.
+            if me[: len(hit)] == hit or hit[: len(me)] == me:
+                continue
+            file_edges[path].add(other)
 
     def cycles(nodes, edges):
         """Strongly connected components of more than one node (Tarjan)."""
