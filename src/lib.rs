@@ -17,16 +17,16 @@
 //! modelling difference.
 //!
 //! Modules, in layers (each uses only its own layer and those above it in this
-//! list; `scripts/check-layers.py` checks it):
+//! list, and no two use each other; `scripts/check-layers.py` checks it):
 //! - [`error`], [`limits`]: the error types; the accepted ranges (SoC step, start
 //!   SoC, s range) and the memory guard;
 //! - [`cycle`], [`vehicle`], [`io`]: drive cycles (step convention, composition,
 //!   built-ins, trips); the vehicle file and its components (maps, battery);
 //!   atomic file writes;
 //! - [`plot`]: charts (plotters), from plain series;
-//! - [`powertrain`], [`model`]: the layouts (through-the-road, …) that turn a
-//!   step's wheel demand into its candidate table; the model that builds a
-//!   cycle's tables;
+//! - [`powertrain`], [`model`]: the layouts (through-the-road, …), built from a
+//!   vehicle, that turn a step's wheel demand into its candidate table; the
+//!   model (a vehicle and its powertrain) that builds a cycle's tables;
 //! - [`sim`]: the [`sim::Strategy`] trait, the forward simulator, the metrics, the
 //!   trajectory CSV;
 //! - [`strategy`]: the causal strategies (rule-based CDCS, the ECMS variants) and
