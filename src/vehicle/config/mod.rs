@@ -1,5 +1,6 @@
-//! The vehicle file: serde structures, one per section, and their validation,
-//! each section in its own file with its checks.
+//! The vehicle file: one serde structure per section, each in its own file
+//! with its checks; here the whole file, its parsing (an error names the file,
+//! line and field) and the order of the sections' checks.
 //!
 //! Every field is required and unknown fields are rejected, so a typo never falls
 //! back to a default silently. The built-in vehicle is `src/vehicle/default.toml`,
