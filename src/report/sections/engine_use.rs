@@ -33,7 +33,7 @@ fn featured<'a>(c: &Cases<'a>, active: &[&'a str]) -> Option<&'a str> {
 /// best-efficiency line (engine and generator), or the engine's own (rpm, Nm).
 fn best_line(model: &crate::model::Model) -> (String, Vec<(f64, f64)>) {
     let v = &model.vehicle;
-    match &v.powertrain {
+    match &model.powertrain {
         crate::powertrain::Powertrain::Series(s) => (
             "genset best-efficiency line".to_string(),
             s.line
