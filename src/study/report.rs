@@ -9,7 +9,10 @@ use std::path::Path;
 
 use crate::plot::{self, Chart, Mark};
 
-use super::{err, Merged, Study, StudyError, StudyRow};
+use super::file::Study;
+use super::merge::Merged;
+use super::records::StudyRow;
+use super::{err, StudyError};
 
 /// A parameter value on a chart's x axis: its number, or its position among
 /// the axis's values when it is not a number.
