@@ -1,8 +1,10 @@
 //! Analyses on top of the solvers and strategies: least-squares fits, the
 //! equivalence-factor sweep (and a vehicle's factors), the library's figures,
-//! the fuel-against-battery Pareto front.
+//! the test procedures behind published figures (label.rs), the
+//! fuel-against-battery Pareto front.
 
 pub mod fit;
+pub mod label;
 pub mod library;
 pub mod losses;
 pub mod pareto;
