@@ -32,7 +32,8 @@
 //! - [`strategy`]: the causal strategies (rule-based CDCS, the ECMS variants) and
 //!   their settings;
 //! - [`solver`], [`analysis`]: the DP reference, PMP shooting, the exported
-//!   problem; the equivalence-factor sweep and line fits;
+//!   problem; the equivalence-factor sweep and line fits, the test procedures
+//!   of published figures;
 //! - [`convex`]: the convex cross-check (a second-order cone programme);
 //! - [`run`]: a benchmark run — every cycle × method scored against the DP, with
 //!   the method [`run::Registry`] that user strategies join;
@@ -44,7 +45,9 @@
 //!   grids, sharded and merged.
 //!
 //! `examples/dp_ecms_gap.rs` solves the DP and runs ECMS on a cycle and prints the
-//! gap; `examples/user_strategy.rs` adds a strategy of one's own to a run.
+//! gap; `examples/user_strategy.rs` adds a strategy of one's own to a run and
+//! writes it with its report; `examples/library_figures.rs` sets the library's
+//! cars against their published figures ([`analysis::label`]).
 //!
 //! ```
 //! use emsbench::{cycle, model::Model, sim, strategy::RuleCdcs, vehicle::Vehicle};
