@@ -34,10 +34,12 @@
 //! a fixed order, so the result is bit for bit the same with any number of threads.
 
 mod backward;
+mod bound;
 mod forward;
 mod grid;
 mod kernel;
 
+pub use bound::{lower_bound, LowerBound, Unavailable};
 pub use forward::PathMetrics;
 
 use super::problem::Problem;
