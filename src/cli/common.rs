@@ -69,17 +69,52 @@ pub fn max_memory(gb: Option<f64>) -> Result<u64> {
     })
 }
 
-/// Warns when the DP's grid tolerance at `soc_step` exceeds 1 %: its optimum may
-/// then lie that far above the true one, and every gap inherits the error.
-pub fn warn_grid_tolerance(soc_step: f64) {
-    let tol = solver::grid_tolerance(soc_step);
-    if tol > emsbench::limits::GRID_TOLERANCE_WARN {
-        eprintln!(
-            "warning: at --soc-step {soc_step} the DP's grid tolerance is {:.1} % (the optimum on \
-             this grid may lie that far above the true one); 0.001 (0.1 % SoC, tolerance 0.5 %) \
-             is the default",
-            100.0 * tol
-        );
+/// The certified DP's flags, shared by every command that solves the DP.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ToleranceArgs {
+    /// Certify the DP: refine its grid (a finer grid in a band around its
+    /// path, repeated) until its path's fuel is within PCT % of its proven
+    /// lower bound on the optimum (or within --tolerance-g grams).
+    #[arg(long, value_name = "PCT")]
+    pub tolerance: Option<f64>,
+    /// The tolerance's absolute floor [g], for trips where the optimum burns
+    /// little (default 1 g, or the command's own).
+    #[arg(long, value_name = "G", requires = "tolerance")]
+    pub tolerance_g: Option<f64>,
+}
+
+impl ToleranceArgs {
+    /// The tolerance asked for, or `default` without `--tolerance`; refused
+    /// (with the figure and the way out) when not a valid figure.
+    pub fn get(&self, default: Option<solver::Tolerance>) -> Result<Option<solver::Tolerance>> {
+        let t = match self.tolerance {
+            None => return Ok(default),
+            Some(pct) => solver::Tolerance {
+                pct,
+                g: self
+                    .tolerance_g
+                    .unwrap_or(default.map_or(1.0, |d: solver::Tolerance| d.g)),
+            },
+        };
+        t.check()
+            .map_err(|e| anyhow::anyhow!("--tolerance {}: {e}", t.pct))?;
+        Ok(Some(t))
+    }
+}
+
+/// Warns when a DP path without a tolerance may lie more than 1 % above the
+/// optimum (its measured bracket): every gap would inherit that much.
+pub fn warn_bracket(sol: &solver::DpSolution) {
+    let tolerance = sol.certificate.as_ref().and_then(|c| c.tolerance);
+    if let (None, Some(b)) = (tolerance, sol.bracket_pct()) {
+        if b > 100.0 * emsbench::limits::GRID_TOLERANCE_WARN {
+            eprintln!(
+                "warning: the DP's path at --soc-step {} may lie up to {b:.1} % above the optimum \
+                 (its bracket: fuel against the proven lower bound); `--tolerance 0.3` refines it \
+                 to 0.3 %",
+                sol.soc_step
+            );
+        }
     }
 }
 

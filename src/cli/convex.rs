@@ -79,7 +79,6 @@ pub fn exec(a: &Args) -> Result<()> {
         max_memory_bytes: max_memory(a.max_memory)?,
         ..DpSettings::default()
     };
-    warn_grid_tolerance(a.soc_step);
     let dp = solver::solve_dp(&p, &dp_settings, &|_| {})?;
     if let DpStatus::Infeasible { step, reason, .. } = &dp.status {
         return Err(Exit2(format!("the DP is infeasible at step {step}: {reason}")).into());

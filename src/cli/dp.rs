@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 
 use super::common::*;
-use super::exit::Infeasible;
+use super::exit::{Exit2, Infeasible};
 use super::progress;
 use emsbench::model::Model;
 use emsbench::sim::trajectory_csv;
@@ -48,6 +48,8 @@ pub struct Args {
     /// [g of fuel per Ah] (default 0).
     #[arg(long, value_name = "G_PER_AH", default_value_t = 0.0)]
     wear_weight: f64,
+    #[command(flatten)]
+    tolerance: ToleranceArgs,
     /// Write the metrics and solver figures as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -65,6 +67,7 @@ pub fn exec(a: &Args) -> Result<()> {
         engine_state: !a.no_engine_state,
         max_memory_bytes: max_memory(a.max_memory)?,
         battery,
+        tolerance: a.tolerance.get(None)?,
         ..DpSettings::default()
     };
     let bar;
@@ -80,16 +83,16 @@ pub fn exec(a: &Args) -> Result<()> {
             }
             settings.soc_step = p.soc.step;
             solver::dp::check(&p, &settings)?;
-            warn_grid_tolerance(settings.soc_step);
             bar = progress::steps_bar(p.steps.len(), "dp backward");
-            let sol = solver::solve_dp(&p, &settings, &|done| bar.set_position(done as u64))?;
+            let sol = solver::solve_certified(&p, &settings, settings.tolerance, &|done| {
+                bar.set_position(done as u64)
+            })?;
             (p, sol, None)
         }
         (None, Some(spec)) => {
             let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
             check_soc_step(&model, settings.soc_step)?;
             let cycle = load_cycle(spec)?;
-            warn_grid_tolerance(settings.soc_step);
             bar = progress::steps_bar(cycle.steps(), "dp backward");
             let progress = |done: usize| bar.set_position(done as u64);
             let (p, r) = solver::dp_on_cycle(&model, &cycle, &settings, &progress, started)?;
@@ -145,6 +148,33 @@ pub fn exec(a: &Args) -> Result<()> {
             f(r.ev_share.map(|x| 100.0 * x), 1)
         );
     }
+    match (r.lower_bound_g, &r.lower_bound_note) {
+        (Some(l), _) => println!(
+            "bracket          optimum ≥ {l:.2} g (proven lower bound): the path is at most {} g ({} %) above it",
+            f(r.bracket_g, 2),
+            f(r.bracket_pct, 3)
+        ),
+        (None, Some(why)) => println!("bracket          no lower bound: {why}"),
+        (None, None) => {}
+    }
+    if r.refinements > 0 || r.tolerance_pct.is_some() {
+        println!(
+            "refinement       {} pass(es) from step {}{}{}",
+            r.refinements,
+            r.soc_step_base,
+            r.band_half_width.map_or(String::new(), |w| format!(
+                ", path's grid step {:.3e} in a band of ±{w:.4} SoC",
+                r.soc_step
+            )),
+            match (r.tolerance_pct, r.tolerance_g) {
+                (Some(p), Some(g)) => format!(
+                    "; tolerance {p} % or {g} g: {}",
+                    if r.certified { "met" } else { "NOT met" }
+                ),
+                _ => String::new(),
+            }
+        );
+    }
     println!(
         "grid             {} SoC points × {} engine states, step {}",
         r.soc_points, r.engine_states, r.soc_step
@@ -161,6 +191,18 @@ pub fn exec(a: &Args) -> Result<()> {
     }
     if !r.is_optimal() {
         return Err(Infeasible.into());
+    }
+    warn_bracket(&sol);
+    if r.tolerance_pct.is_some() && !r.certified {
+        return Err(Exit2(format!(
+            "the bracket ({} g, {} %) is still beyond the tolerance after {} refinement(s): what is \
+             left is the lower bound's relaxation ({}), not the grid; the path is the best found",
+            f(r.bracket_g, 2),
+            f(r.bracket_pct, 3),
+            r.refinements,
+            "the window or the engine's discrete choices bind"
+        ))
+        .into());
     }
     Ok(())
 }

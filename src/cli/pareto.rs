@@ -76,7 +76,6 @@ pub fn exec(a: &Args) -> Result<()> {
     };
     let b = &model.vehicle.config.battery;
     solver::dp::check_memory_for(&a.cycle, cycle.steps(), b.soc_max - b.soc_min, &dp)?;
-    warn_grid_tolerance(a.soc_step);
     let tables = model.tables(&cycle)?;
     let p = emsbench::analysis::pareto(
         &model,

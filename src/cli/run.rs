@@ -121,7 +121,6 @@ pub fn exec(a: &Args) -> Result<()> {
         command: std::env::args().collect(),
     };
     let planned = emsbench::suite::plan(&req, &|n| eprintln!("note: {n}"))?;
-    warn_grid_tolerance(a.soc_step);
     let stop = progress::stop_on_ctrl_c(
         "interrupted: finishing the running cases, then writing the summary (Ctrl-C again to quit now)",
     );

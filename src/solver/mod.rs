@@ -6,8 +6,8 @@ pub mod problem;
 pub mod report;
 
 pub use dp::{
-    grid_tolerance, memory_estimate, solve as solve_dp, CostToGo, DpError, DpSettings, DpSolution,
-    DpStatus,
+    grid_tolerance, memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError,
+    CostToGo, DpError, DpSettings, DpSolution, DpStatus, LowerBound, Tolerance, Unavailable,
 };
 pub use pmp::{shoot as shoot_pmp, PmpPolicy, PmpSettings, PmpSolution, PmpStatus};
 pub use problem::{Problem, ProblemError, ProblemFile};
@@ -35,6 +35,9 @@ pub enum DpRunError {
     /// The solve was refused (grid, memory).
     #[error(transparent)]
     Solve(#[from] DpError),
+    /// The certified solve stopped (its tolerance, or memory before it).
+    #[error(transparent)]
+    Certify(#[from] CertifyError),
     /// The replay of the optimum failed.
     #[error("replaying the DP's optimum: {0}")]
     Replay(#[from] crate::error::SimError),
@@ -43,7 +46,9 @@ pub enum DpRunError {
 /// Solves the DP problem `problem` (built from `tables` of `cycle`, as
 /// [`Problem::from_tables`] does) and replays its optimum: the one
 /// solve-and-replay of the code base (`emsbench dp`, `emsbench run` and library
-/// users call it). `started` is when the caller began, for the runtime.
+/// users call it). With `settings.certify` the solve is certified (a lower
+/// bound beside the path, refinement to `settings.tolerance`). `started` is
+/// when the caller began, for the runtime.
 pub fn solve_dp_and_replay(
     problem: &Problem,
     model: &Model,
@@ -53,7 +58,11 @@ pub fn solve_dp_and_replay(
     progress: &(dyn Fn(usize) + Sync),
     started: std::time::Instant,
 ) -> Result<DpRun, DpRunError> {
-    let solution = solve_dp(problem, settings, progress)?;
+    let solution = if settings.certify {
+        solve_certified(problem, settings, settings.tolerance, progress)?
+    } else {
+        solve_dp(problem, settings, progress)?
+    };
     let run = match solution.status {
         DpStatus::Optimal => {
             let mut replay = Replay::new(

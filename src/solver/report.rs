@@ -50,10 +50,34 @@ pub struct DpReport {
     pub reason: Option<String>,
     /// The step where it fails.
     pub infeasible_step: Option<usize>,
-    /// Grid spacing.
+    /// Grid spacing of the path reported (the finest pass of a refinement).
     pub soc_step: f64,
-    /// The DP's grid tolerance at that spacing (relative).
-    pub grid_tolerance: f64,
+    /// Grid spacing of the first, uniform pass.
+    pub soc_step_base: f64,
+    /// Half-width of the last refinement's band around the path (SoC), when
+    /// the path is a refinement's.
+    pub band_half_width: Option<f64>,
+    /// Refinement passes run.
+    pub refinements: usize,
+    /// The proven lower bound on the optimum of the continuous-SoC problem
+    /// \[g\]; `None` when none is proven (`lower_bound_note` says why).
+    pub lower_bound_g: Option<f64>,
+    /// Why no lower bound is reported.
+    pub lower_bound_note: Option<String>,
+    /// `fuel_g − lower_bound_g` \[g\]: how far above the optimum the path can be.
+    pub bracket_g: Option<f64>,
+    /// `100·bracket_g/lower_bound_g` \[%\].
+    pub bracket_pct: Option<f64>,
+    /// The tolerance asked for (`--tolerance`), % and g.
+    pub tolerance_pct: Option<f64>,
+    /// The tolerance's absolute floor \[g\].
+    pub tolerance_g: Option<f64>,
+    /// Whether the bracket is within the tolerance.
+    pub certified: bool,
+    /// The price of chemical energy of the bound's dual \[g/J\].
+    pub bound_price_g_per_j: Option<f64>,
+    /// Wall time of the bound \[s\].
+    pub bound_s: Option<f64>,
     /// Whether the AVX-512 kernel ran.
     pub simd: bool,
     /// SoC grid points.
@@ -116,6 +140,7 @@ impl DpReport {
             ),
         };
         let optimal = sol.status == DpStatus::Optimal;
+        let cert = sol.certificate.as_ref();
         let some = |x: f64| optimal.then_some(x);
         let mut r = DpReport {
             cycle: problem.cycle.clone(),
@@ -142,7 +167,22 @@ impl DpReport {
             reason,
             infeasible_step,
             soc_step: sol.soc_step,
-            grid_tolerance: super::grid_tolerance(sol.soc_step),
+            soc_step_base: cert.map_or(sol.soc_step, |c| c.base_step),
+            band_half_width: cert.and_then(|c| c.band_half_width),
+            refinements: cert.map_or(0, |c| c.refinements),
+            lower_bound_g: cert.and_then(|c| c.lower_bound_g()),
+            lower_bound_note: cert.and_then(|c| c.unavailable()),
+            bracket_g: sol.bracket_g(),
+            bracket_pct: sol.bracket_pct(),
+            tolerance_pct: cert.and_then(|c| c.tolerance).map(|t| t.pct),
+            tolerance_g: cert.and_then(|c| c.tolerance).map(|t| t.g),
+            certified: sol.certified(),
+            bound_price_g_per_j: cert
+                .and_then(|c| c.lower_bound.as_ref().ok())
+                .map(|b| b.price_g_per_j),
+            bound_s: cert
+                .and_then(|c| c.lower_bound.as_ref().ok())
+                .map(|b| b.seconds),
             simd: sol.simd,
             soc_points: sol.soc_points,
             engine_states: sol.engine_states,

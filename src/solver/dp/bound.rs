@@ -96,6 +96,21 @@ pub struct LowerBound {
     pub seconds: f64,
 }
 
+impl LowerBound {
+    /// The bound of a problem whose optimum burns nothing: fuel is never
+    /// negative.
+    pub fn zero() -> Self {
+        LowerBound {
+            lower_bound_g: 0.0,
+            price_g_per_j: 0.0,
+            prices: 0,
+            pruned_stages: 0,
+            evaluations: 0,
+            seconds: 0.0,
+        }
+    }
+}
+
 /// Why no bound is reported for a solve (a figure would not be proven).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -108,6 +123,12 @@ pub enum Unavailable {
         /// The power limit \[W\].
         limit_w: f64,
     },
+    /// The DP found no path (its problem is infeasible): nothing to bracket.
+    #[error("the DP found no path: there is nothing to bracket")]
+    NoPath,
+    /// The objective prices the battery; the bound is for fuel alone.
+    #[error("the bound is proven for the least-fuel objective; with battery weights the DP minimises another")]
+    Weighted,
     /// The next SoC was not increasing in the SoC somewhere.
     #[error("at step {step} the next SoC falls as the SoC rises (κ·∂i/∂SoC ≥ 1): the bound's argument needs it rising")]
     NotMonotone {

@@ -17,7 +17,7 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
     let (g, states, n) = (&b.grid, b.states, p.steps.len());
     let (boundaries, start_fuel) = (&b.boundaries, b.start_fuel);
     let stage = |k: usize, state: usize| b.stage(k, state);
-    let cost_to_go_g = g.interp(stage(0, 0), p.soc.init, Boundary::node(boundaries[0], 0));
+    let cost_to_go_g = g.interp(&stage(0, 0), p.soc.init, Boundary::node(boundaries[0], 0));
     let mut sol = DpSolution {
         status: DpStatus::Optimal,
         soc_step: settings.soc_step,
@@ -37,6 +37,7 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
         s: Vec::with_capacity(n + 1),
         fuel_g: 0.0,
         cost_to_go: None,
+        certificate: None,
     };
     if cost_to_go_g == f64::INFINITY {
         let end = (n, p.steps[n - 1].t_s + p.steps[n - 1].dt_s);
@@ -68,7 +69,7 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
     for k in 0..n {
         let st = &p.steps[k];
         let state = usize::from(on_prev && states == 2);
-        let lam = g.slope(stage(k, state), s, Boundary::node(boundaries[k], state));
+        let lam = g.slope(&stage(k, state), s, Boundary::node(boundaries[k], state));
         sol.lambda.push(lam);
         sol.s.push(lam.map(|l| {
             // 0 − λ, not −λ: no negative zero in the output.
@@ -94,7 +95,7 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
                 + start
                 + battery
                 + g.interp(
-                    stage(k + 1, next_state),
+                    &stage(k + 1, next_state),
                     step.soc_next,
                     Boundary::node(boundaries[k + 1], next_state),
                 );
@@ -102,6 +103,14 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
                 && best.is_none_or(|(bc, _, _)| cost.total_cmp(&bc) == Ordering::Less)
             {
                 best = Some((cost, c, step.soc_next));
+            }
+        }
+        if best.is_none() && std::env::var("FWD_TRACE").is_ok() {
+            for c in 0..st.len() {
+                let r = p.battery.step(s, st.power_w[c], st.dt_s);
+                let ns = usize::from(st.engine_on(c) && states == 2);
+                let row = stage(k + 1, ns);
+                eprintln!("  c {c} P {:.0} -> {:?} row first {} len {} floor {} reach {} v {:?}", st.power_w[c], r.map(|x| x.soc_next), row.first, row.values.len(), row.floor, row.reach, r.map(|x| g.interp(&row, x.soc_next, Boundary::node(boundaries[k + 1], ns))));
             }
         }
         let Some((_, c, s_next)) = best else {

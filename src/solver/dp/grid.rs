@@ -8,6 +8,83 @@ use super::super::problem::Problem;
 use super::BOUNDARY_ITERATIONS;
 use crate::vehicle::battery::current_a;
 
+/// A stage's cost-to-go as the recursion reads it: indexed by grid point,
+/// `+∞` where nothing is stored (outside a refinement's band).
+pub(super) trait Values {
+    /// The value at grid point `i`.
+    fn at(&self, i: usize) -> f64;
+}
+
+impl Values for [f64] {
+    #[inline(always)]
+    fn at(&self, i: usize) -> f64 {
+        self[i]
+    }
+}
+
+impl Values for [f32] {
+    #[inline(always)]
+    fn at(&self, i: usize) -> f64 {
+        f64::from(self[i])
+    }
+}
+
+/// One stage's stored cost-to-go over its band: grid points `first..first +
+/// values.len()`, continued linearly from each end for `reach` points (see
+/// [`extend`]) but never below grid point `floor` (below it the target is
+/// out of reach), `+∞` elsewhere.
+#[derive(Clone, Copy)]
+pub(super) struct Row<'a> {
+    pub(super) first: usize,
+    pub(super) values: &'a [f32],
+    pub(super) floor: usize,
+    pub(super) reach: usize,
+}
+
+impl Values for Row<'_> {
+    #[inline(always)]
+    fn at(&self, i: usize) -> f64 {
+        let v = |j: usize| f64::from(self.values[j]);
+        let n = self.values.len();
+        if i < self.floor {
+            return f64::INFINITY;
+        }
+        if let Some(j) = i.checked_sub(self.first) {
+            if j < n {
+                return v(j);
+            }
+            // Above the band.
+            let d = j + 1 - n;
+            return if d <= self.reach && n >= 2 {
+                continued(v(n - 1), v(n - 2), d)
+            } else {
+                f64::INFINITY
+            };
+        }
+        let d = self.first - i;
+        if d <= self.reach && n >= 2 {
+            continued(v(0), v(1), d)
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// The cost-to-go `d` grid points beyond a band's end whose value is `edge`
+/// and whose neighbour inside is `inside`: continued with their slope, `+∞`
+/// when the end is. A refinement's band is a restriction the solver makes, not
+/// a limit of the problem: `+∞` beyond it would erode the band's feasible part
+/// by a cell per stage wherever its edge is not on the path's grid points
+/// (interpolating a finite value with `+∞` gives `+∞`), until nothing is left.
+#[inline(always)]
+pub(super) fn continued(edge: f64, inside: f64, d: usize) -> f64 {
+    if edge < f64::INFINITY && inside < f64::INFINITY {
+        edge + (edge - inside) * d as f64
+    } else {
+        edge
+    }
+}
+
 /// The SoC grid with the battery parameters at each point.
 pub(super) struct Grid {
     pub(super) min: f64,
@@ -40,9 +117,9 @@ impl Grid {
     /// `J(s)` by linear interpolation; `+∞` never mixes with a finite value except
     /// through the boundary node `(b, J_b)`.
     #[inline(always)]
-    pub(super) fn interp<T: Copy + Into<f64>>(
+    pub(super) fn interp<V: Values + ?Sized>(
         &self,
-        jn: &[T],
+        jn: &V,
         s: f64,
         boundary: Option<(f64, f64)>,
     ) -> f64 {
@@ -61,15 +138,15 @@ impl Grid {
 
     /// [`Grid::interp`] with the cell already located.
     #[inline(always)]
-    pub(super) fn interp_at<T: Copy + Into<f64>>(
+    pub(super) fn interp_at<V: Values + ?Sized>(
         &self,
-        jn: &[T],
+        jn: &V,
         i: usize,
         w: f64,
         s: f64,
         boundary: Option<(f64, f64)>,
     ) -> f64 {
-        let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
+        let (a, b) = (jn.at(i), jn.at(i + 1));
         if a < f64::INFINITY && b < f64::INFINITY {
             return a + w * (b - a);
         }
@@ -108,15 +185,15 @@ impl Grid {
     }
 
     /// `∂J/∂SoC` at `s` from the cell around it (or the boundary node), if finite.
-    pub(super) fn slope<T: Copy + Into<f64>>(
+    pub(super) fn slope<V: Values + ?Sized>(
         &self,
-        jn: &[T],
+        jn: &V,
         s: f64,
         boundary: Option<(f64, f64)>,
     ) -> Option<f64> {
         let x = (s - self.min) * self.inv_step;
         let i = (x.max(0.0) as usize).min(self.m - 2);
-        let (a, b): (f64, f64) = (jn[i].into(), jn[i + 1].into());
+        let (a, b) = (jn.at(i), jn.at(i + 1));
         if a < f64::INFINITY && b < f64::INFINITY {
             return Some((b - a) * self.inv_step);
         }

@@ -166,7 +166,14 @@ impl Run<'_> {
     /// power (charge current, upper SoC) from grid point `j`; then so does every
     /// candidate of the run, as current and next SoC are monotone in power.
     #[inline(always)]
-    pub(super) fn low_side_free(&self, p: &Problem, g: &Grid, j: usize, kappa: f64) -> bool {
+    pub(super) fn low_side_free(
+        &self,
+        p: &Problem,
+        g: &Grid,
+        j: usize,
+        kappa: f64,
+        top: f64,
+    ) -> bool {
         let Some(&pw) = self.power_w.first() else {
             return true;
         };
@@ -174,7 +181,7 @@ impl Run<'_> {
         let (i, s1, _) = p
             .battery
             .transition_unchecked(g.soc[j], g.voc[j], r, pw, kappa);
-        -i <= p.battery.current_max_charge_a && s1 <= p.soc.max
+        -i <= p.battery.current_max_charge_a && s1 <= top
     }
 }
 
@@ -368,6 +375,8 @@ pub(super) struct Stage<'a> {
     pub(super) start_fuel: f64,
     /// The battery weights and the step length, for a weighted objective.
     pub(super) battery: Option<(crate::vehicle::BatteryWeights, f64)>,
+    /// The highest SoC the next stage stores (the window's top, or a band's).
+    pub(super) top: f64,
 }
 
 impl Stage<'_> {
@@ -415,7 +424,7 @@ impl Stage<'_> {
         if self.prune {
             for (b, flags) in pareto.iter_mut().enumerate() {
                 for (l, f) in flags[..len].iter_mut().enumerate() {
-                    *f = self.full[b].low_side_free(self.p, self.g, j0 + l, self.kappa);
+                    *f = self.full[b].low_side_free(self.p, self.g, j0 + l, self.kappa, self.top);
                 }
             }
         }

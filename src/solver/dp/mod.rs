@@ -35,11 +35,17 @@
 
 mod backward;
 mod bound;
+mod certify;
 mod forward;
 mod grid;
 mod kernel;
 
+pub use backward::Band;
 pub use bound::{lower_bound, LowerBound, Unavailable};
+pub use certify::{
+    solve_certified, CertifyError, Certificate, Tolerance, ToleranceUnreachable, BAND_MIN,
+    BAND_STEPS, MAX_REFINEMENTS, REFINE_FACTOR,
+};
 pub use forward::PathMetrics;
 
 use super::problem::Problem;
@@ -91,6 +97,13 @@ pub struct DpSettings {
     /// of the step's loss and throughput at each grid point; the pruning rule and
     /// the AVX-512 kernel (both for fuel alone) are then not used.
     pub battery: crate::vehicle::BatteryWeights,
+    /// Report a proven lower bound beside the path's fuel (the solution's
+    /// [`Certificate`]; [`solve_certified`]). Off for the solver's internal
+    /// uses that only need a path (the sweep's reference, the convex
+    /// cross-check's schedule).
+    pub certify: bool,
+    /// Refine until the bracket is within this tolerance (with `certify`).
+    pub tolerance: Option<Tolerance>,
 }
 
 /// Why a solve did not start.
@@ -153,6 +166,8 @@ impl Default for DpSettings {
             max_memory_bytes: crate::limits::DEFAULT_MAX_MEMORY_BYTES,
             keep_cost_to_go: false,
             battery: crate::vehicle::BatteryWeights::default(),
+            certify: true,
+            tolerance: None,
         }
     }
 }
@@ -213,8 +228,12 @@ pub struct DpSolution {
     pub s: Vec<Option<f64>>,
     /// Fuel of the forward path including start fuel \[g\].
     pub fuel_g: f64,
-    /// The cost-to-go of every stage, when [`DpSettings::keep_cost_to_go`].
+    /// The cost-to-go of every stage, when [`DpSettings::keep_cost_to_go`]
+    /// (of the first, uniform pass of a certified solve).
     pub cost_to_go: Option<CostToGo>,
+    /// The lower bound and the refinement, for a certified solve
+    /// ([`solve_certified`]).
+    pub certificate: Option<Certificate>,
 }
 
 /// The DP's cost-to-go `J_k(SoC, engine state)` \[g\] on its grid: stage
@@ -244,7 +263,7 @@ pub fn solve(
     // main thread), every stage would otherwise hand its work to the pool and
     // block until woken, two thread wake-ups per stage.
     Ok(rayon::scope(|_| {
-        let b = backward::backward(p, settings, progress);
+        let b = backward::backward(p, settings, None, progress);
         let mut sol = forward::forward(p, settings, &b);
         if settings.keep_cost_to_go {
             let shape = (p.steps.len() + 1, b.states, b.grid.m);
@@ -255,6 +274,43 @@ pub fn solve(
             });
         }
         sol
+    }))
+}
+
+/// [`solve`] restricted to a band of SoC per stage (a refinement: the grid
+/// of `settings.soc_step` is stored only inside the band, the cost-to-go is
+/// `+∞` outside, so the path found is feasible and its fuel an upper bound of
+/// the optimum). The memory check counts the band's points.
+pub fn solve_in_band(
+    p: &Problem,
+    settings: &DpSettings,
+    band: &Band,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DpSolution, DpError> {
+    crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
+    let points: f64 = band
+        .lo
+        .iter()
+        .zip(&band.hi)
+        .map(|(lo, hi)| ((hi - lo).max(0.0) / settings.soc_step).floor() + 1.0)
+        .sum();
+    let states = if settings.engine_state { 2.0 } else { 1.0 };
+    let m = ((p.soc.max - p.soc.min) / settings.soc_step).floor() + 1.0;
+    let bytes = points * states * 4.0 + m * (2.0 * states + 4.0) * 8.0 + (p.steps.len() as f64 + 1.0) * 64.0;
+    crate::limits::check_memory(
+        format!(
+            "the refined DP on `{}` ({} steps, SoC step {} in a band)",
+            p.cycle,
+            p.steps.len(),
+            settings.soc_step
+        ),
+        bytes.min(u64::MAX as f64) as u64,
+        settings.max_memory_bytes,
+        "use a looser --tolerance or a coarser --soc-step",
+    )?;
+    Ok(rayon::scope(|_| {
+        let b = backward::backward(p, settings, Some(band), progress);
+        forward::forward(p, settings, &b)
     }))
 }
 

@@ -1,0 +1,248 @@
+//! The certified DP: the DP's path (simulated on the true SoC dynamics, so its
+//! fuel is an upper bound of the continuous-SoC optimum) beside a proven lower
+//! bound ([`super::bound`]), and refinement until the bracket between them is
+//! within a tolerance.
+//!
+//! Refinement is the iterative DP of Luus: a band of SoC around the best path
+//! so far, solved on a grid `REFINE_FACTOR` times finer (the band's grid
+//! points only, the rest of the window left out), repeated with the band
+//! narrowing around the new path. Its cost per pass is the band's, not the
+//! whole window's at the fine spacing; a band leaves paths out, so each pass's
+//! path is feasible and its fuel an upper bound — the best one is kept.
+
+use super::super::problem::Problem;
+use super::backward::Band;
+use super::bound::{lower_bound, LowerBound, Unavailable};
+use super::{solve, solve_in_band, DpError, DpSettings, DpSolution, DpStatus};
+
+/// Each refinement's grid spacing against the one before.
+pub const REFINE_FACTOR: f64 = 4.0;
+/// Half-width of a refinement's band in grid steps of the pass before: the
+/// finer path may move this far from the coarser one.
+pub const BAND_STEPS: f64 = 16.0;
+/// The narrowest half-width of a band (SoC).
+pub const BAND_MIN: f64 = 0.002;
+/// Most refinement passes.
+pub const MAX_REFINEMENTS: usize = 5;
+
+/// How tight a certified solve's bracket must be: within `pct` % of the lower
+/// bound, or within `g` grams (for trips where the optimum burns little).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    /// Relative tolerance \[%\].
+    pub pct: f64,
+    /// Absolute floor \[g\].
+    pub g: f64,
+}
+
+impl Tolerance {
+    /// The tolerance `emsbench run` certifies every case to: 0.3 % or 2 g.
+    pub const RUN: Tolerance = Tolerance { pct: 0.3, g: 2.0 };
+
+    /// The bracket allowed above lower bound `l` \[g\].
+    pub fn allowed_g(&self, l: f64) -> f64 {
+        (self.pct / 100.0 * l.abs()).max(self.g)
+    }
+
+    /// Both figures finite and > 0 (the absolute floor ≥ 0), or what is wrong.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.pct.is_finite() && self.pct > 0.0) {
+            return Err(format!(
+                "the tolerance must be a number of percent > 0 (0.3 certifies to 0.3 %), got {}",
+                self.pct
+            ));
+        }
+        if !(self.g.is_finite() && self.g >= 0.0) {
+            return Err(format!(
+                "the tolerance's floor in grams must be a number ≥ 0, got {}",
+                self.g
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What a certified solve reports beside its path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Certificate {
+    /// The proven lower bound \[g\], or why none is reported.
+    pub lower_bound: Result<LowerBound, Unavailable>,
+    /// Refinement passes run.
+    pub refinements: usize,
+    /// The tolerance asked for, if any.
+    pub tolerance: Option<Tolerance>,
+    /// The grid spacing of the first (uniform) pass.
+    pub base_step: f64,
+    /// The half-width of the last pass's band (SoC), `None` when the path is
+    /// the uniform grid's.
+    pub band_half_width: Option<f64>,
+}
+
+impl Certificate {
+    /// The lower bound \[g\], where one is proven.
+    pub fn lower_bound_g(&self) -> Option<f64> {
+        self.lower_bound.as_ref().ok().map(|b| b.lower_bound_g)
+    }
+
+    /// Why no lower bound is reported.
+    pub fn unavailable(&self) -> Option<String> {
+        self.lower_bound.as_ref().err().map(ToString::to_string)
+    }
+}
+
+impl DpSolution {
+    /// Fuel of the path minus the lower bound \[g\] (≥ 0 when the bound holds).
+    pub fn bracket_g(&self) -> Option<f64> {
+        let l = self.certificate.as_ref()?.lower_bound_g()?;
+        (self.status == DpStatus::Optimal).then(|| self.fuel_g - l)
+    }
+
+    /// [`DpSolution::bracket_g`] in % of the lower bound; `None` where the bound
+    /// is not positive.
+    pub fn bracket_pct(&self) -> Option<f64> {
+        let l = self.certificate.as_ref()?.lower_bound_g()?;
+        let b = self.bracket_g()?;
+        (l > 0.0).then(|| 100.0 * b / l)
+    }
+
+    /// Whether the bracket is within the certificate's tolerance.
+    pub fn certified(&self) -> bool {
+        let Some(c) = &self.certificate else {
+            return false;
+        };
+        match (c.tolerance, c.lower_bound_g(), self.bracket_g()) {
+            (Some(t), Some(l), Some(b)) => b <= t.allowed_g(l),
+            _ => false,
+        }
+    }
+}
+
+/// Why a certified solve stopped short of its tolerance because of memory.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the DP's bracket is {bracket_g:.2} g ({bracket_pct:.2} %) above its lower bound after {refinements} refinement(s), beyond the tolerance of {allowed_g:.2} g, and the next refinement would not fit: {memory}; give more memory (--max-memory) or a looser --tolerance")]
+pub struct ToleranceUnreachable {
+    /// The bracket reached \[g\].
+    pub bracket_g: f64,
+    /// The same in %.
+    pub bracket_pct: f64,
+    /// The bracket the tolerance allows \[g\].
+    pub allowed_g: f64,
+    /// Passes run.
+    pub refinements: usize,
+    /// The memory refusal.
+    pub memory: String,
+}
+
+/// Why a certified solve did not finish.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CertifyError {
+    /// The first solve was refused (grid, memory).
+    #[error(transparent)]
+    Solve(#[from] DpError),
+    /// The tolerance is not a valid figure.
+    #[error("{0}")]
+    Tolerance(String),
+    /// Memory ran out before the tolerance was met.
+    #[error(transparent)]
+    Unreachable(#[from] ToleranceUnreachable),
+}
+
+/// The DP with its certificate: the uniform solve at `settings.soc_step`, the
+/// lower bound, and with a `tolerance` the refinement passes until the bracket
+/// is within it (or, where the bound's own relaxation is what is left, until
+/// the passes stop improving the path: the solution then says the bracket it
+/// reached). `progress(done)` is called after each backward stage of the first
+/// pass.
+pub fn solve_certified(
+    p: &Problem,
+    settings: &DpSettings,
+    tolerance: Option<Tolerance>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DpSolution, CertifyError> {
+    if let Some(t) = tolerance {
+        t.check().map_err(CertifyError::Tolerance)?;
+    }
+    let mut best = solve(p, settings, progress)?;
+    let base_step = settings.soc_step;
+    let lb = if best.status != DpStatus::Optimal {
+        // No path: nothing to bracket (the problem's infeasibility is the
+        // result).
+        Err(Unavailable::NoPath)
+    } else if best.fuel_g <= 0.0 {
+        // A path without fuel: nothing burns less (fuel is never negative).
+        Ok(LowerBound::zero())
+    } else if !settings.battery.is_zero() {
+        Err(Unavailable::Weighted)
+    } else {
+        lower_bound(p, settings, price_guess(p, &best))
+    };
+    let mut cert = Certificate {
+        lower_bound: lb,
+        refinements: 0,
+        tolerance,
+        base_step,
+        band_half_width: None,
+    };
+    if let (Some(t), Some(l)) = (tolerance, cert.lower_bound_g()) {
+        let allowed = t.allowed_g(l);
+        let mut step = base_step;
+        while best.fuel_g - l > allowed && cert.refinements < MAX_REFINEMENTS {
+            let half = (BAND_STEPS * step).max(BAND_MIN);
+            step /= REFINE_FACTOR;
+            let band = Band {
+                lo: best.soc.iter().map(|s| (s - half).max(p.soc.min)).collect(),
+                hi: best.soc.iter().map(|s| (s + half).min(p.soc.max)).collect(),
+            };
+            let fine = DpSettings {
+                soc_step: step,
+                keep_cost_to_go: false,
+                ..settings.clone()
+            };
+            let sol = match solve_in_band(p, &fine, &band, &|_| {}) {
+                Ok(sol) => sol,
+                Err(DpError::Memory(m)) => {
+                    return Err(ToleranceUnreachable {
+                        bracket_g: best.fuel_g - l,
+                        bracket_pct: if l > 0.0 {
+                            100.0 * (best.fuel_g - l) / l
+                        } else {
+                            f64::INFINITY
+                        },
+                        allowed_g: allowed,
+                        refinements: cert.refinements,
+                        memory: m.to_string(),
+                    }
+                    .into())
+                }
+                Err(e) => return Err(e.into()),
+            };
+            cert.refinements += 1;
+            if std::env::var("REFINE_DEBUG").is_ok() {
+                eprintln!("pass {} step {step:.3e} half {half}: {:?} fuel {:.3} (best {:.3}) {:.2}s", cert.refinements, sol.status, sol.fuel_g, best.fuel_g, sol.backward_s + sol.forward_s);
+            }
+            if sol.status == DpStatus::Optimal && sol.fuel_g < best.fuel_g {
+                // The pass's figures, and the history of the first pass kept
+                // for the caller who asked for it.
+                let history = best.cost_to_go.take();
+                best = DpSolution {
+                    cost_to_go: history,
+                    ..sol
+                };
+                cert.band_half_width = Some(half);
+            }
+        }
+    }
+    best.certificate = Some(cert);
+    Ok(best)
+}
+
+/// The price of chemical energy the bound's search starts from \[g/J\]: the DP
+/// path's mean equivalence factor over the Voc-weighted energy.
+fn price_guess(p: &Problem, sol: &DpSolution) -> f64 {
+    let s: Vec<f64> = sol.s.iter().flatten().copied().collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.iter().sum::<f64>() / s.len() as f64 / p.fuel_lhv_j_per_g
+}
