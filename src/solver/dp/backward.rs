@@ -8,7 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::super::problem::Problem;
-use super::grid::{boundary_step, continued, non_increasing, Boundary, Grid, Row};
+use super::grid::{boundary_step, non_increasing, Boundary, Grid, Outside, Row};
 use super::kernel::{fill_padded, Avx512, Padded, Stage};
 use super::{DpSettings, CHUNK};
 
@@ -24,9 +24,6 @@ pub(super) struct Backward {
     /// Per stage: where its rows start in `history`, its first grid point and
     /// how many it stores (the whole grid without a band).
     pub(super) rows: Vec<(usize, usize, usize)>,
-    /// Per stage: the lowest grid point from which the target can still be
-    /// met, and how far a band's ends are continued (0 without a band).
-    pub(super) reach: Vec<(usize, usize)>,
     /// The boundary node per stage.
     pub(super) boundaries: Vec<Option<Boundary>>,
     /// Stages where the pruning rule held.
@@ -42,28 +39,33 @@ pub(super) struct Backward {
 }
 
 impl Backward {
-    /// `J_k` of engine state `state` (`+∞` outside the stage's band).
-    pub(super) fn stage(&self, k: usize, state: usize) -> Row<'_> {
+    /// `J_k` of engine state `state`: the stored points, and outside them the
+    /// coarse pass `outside` (a refinement's) or `+∞`.
+    pub(super) fn stage<'a>(
+        &'a self,
+        k: usize,
+        state: usize,
+        outside: Option<&'a Backward>,
+    ) -> Row<'a> {
         let (start, first, len) = self.rows[k];
-        let (floor, reach) = self.reach[k];
         Row {
             first,
             values: &self.history[start + state * len..start + (state + 1) * len],
-            floor,
-            reach,
+            outside: outside.map(|c| Outside {
+                grid: &c.grid,
+                values: c.stage(k, state, None).values,
+                node: Boundary::node(c.boundaries[k], state),
+                soc: &self.grid.soc,
+            }),
         }
     }
 }
 
-/// How many grid points beyond a band's ends its cost-to-go is continued (see
-/// [`continued`]): one cell, so that a candidate landing just past the edge
-/// is not lost (which would erode the band by a cell per stage) while the
-/// path cannot wander off the band on extrapolated values.
-const BAND_REACH: usize = 1;
-
-/// A refinement's band: per stage `0..=N` the SoC range its grid points cover;
-/// the cost-to-go is `+∞` outside (a restriction of the problem, so the path
-/// found is still feasible and its fuel an upper bound).
+/// A refinement's band: per stage `0..=N` the SoC range whose points the fine
+/// grid stores. Outside it the cost-to-go is the coarse pass's (so no path is
+/// lost at the band's edge: a forced charge that leaves the band lands on the
+/// coarse values, not on `+∞`). The path is simulated on the true dynamics
+/// either way, so its fuel stays an upper bound of the optimum.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Band {
     /// Lowest SoC of each stage's band.
@@ -73,81 +75,104 @@ pub struct Band {
 }
 
 impl Band {
-    /// The grid points `first..=last` of stage `k` on grid `g`.
-    fn points(&self, g: &Grid, k: usize) -> (usize, usize) {
+    /// The grid points stage `k` stores on grid `g`: the band's, widened to
+    /// the whole chunks that hold them (the chunks the unbanded solve uses).
+    pub(super) fn stored(&self, g: &Grid, k: usize) -> (usize, usize) {
         let first = ((self.lo[k] - g.min) * g.inv_step).ceil().max(0.0) as usize;
         let last = (((self.hi[k] - g.min) * g.inv_step).floor().max(0.0) as usize).min(g.m - 1);
-        (first.min(last), last)
+        let first = first.min(last);
+        (first / CHUNK * CHUNK, ((last / CHUNK + 1) * CHUNK).min(g.m) - 1)
     }
 }
 
-/// Runs the recursion; `progress(done)` after each stage.
+/// Per stage `1..=N`, the grid points the candidates of stage `k − 1` can
+/// reach from its stored points (two cells of slack; stage 0: its own). A
+/// refinement fills these with values (stored or coarse) and leaves the rest
+/// `+∞`, which no candidate reads.
+fn reached(p: &Problem, g: &Grid, stored: &[(usize, usize)]) -> Vec<(usize, usize)> {
+    let n = p.steps.len();
+    let mut out = vec![stored[0]; n + 1];
+    for k in 1..=n {
+        let st = &p.steps[k - 1];
+        let (lo, hi) = stored[k - 1];
+        let ends = |s: f64| {
+            (0..st.len())
+                .filter_map(|c| p.battery.step(s, st.power_w[c], st.dt_s).ok())
+                .map(|b| b.soc_next)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
+        };
+        let (low, _) = ends(g.soc[lo]);
+        let (_, high) = ends(g.soc[hi]);
+        let idx = |s: f64, up: bool| -> usize {
+            if !s.is_finite() {
+                return if up { g.m - 1 } else { 0 };
+            }
+            let x = (s - g.min) * g.inv_step;
+            if up {
+                ((x.ceil().max(0.0) as usize) + 2).min(g.m - 1)
+            } else {
+                (x.floor().max(0.0) as usize).saturating_sub(2)
+            }
+        };
+        // A step none of whose candidates the battery takes from an end: the
+        // whole window (the recursion then finds no path there, as it should).
+        let (a, b) = (idx(low, false), idx(high, true));
+        out[k] = (a.min(b), b.max(a));
+    }
+    out
+}
+
+/// Runs the recursion; `progress(done)` after each stage. With `band` (a
+/// refinement: the band and the coarse pass it refines), only the band's
+/// points are solved and stored, the coarse pass's values standing in around
+/// them.
 pub(super) fn backward(
     p: &Problem,
     settings: &DpSettings,
-    band: Option<&Band>,
+    band: Option<(&Band, &Backward)>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Backward {
     let n = p.steps.len();
     let g = Grid::new(p, settings.soc_step);
     let m = g.m;
-    // Each stage's grid points: the band's, or the whole grid.
-    let span: Vec<(usize, usize)> = (0..=n)
-        .map(|k| band.map_or((0, m - 1), |b| b.points(&g, k)))
-        .collect();
-    // With a band, each stage's ends are continued by `BAND_REACH` points,
-    // not below the lowest grid point from which the target can be met: the
-    // line of those SoCs, from the target backward.
-    let reach: Vec<(usize, usize)> = match band {
-        None => vec![(0, 0); n + 1],
-        Some(_) => {
-            let floors = floor_line(p, settings);
-            (0..=n)
-                .map(|k| {
-                    let f = ((floors[k] - g.min) * g.inv_step).ceil().max(0.0) as usize;
-                    (f, BAND_REACH)
-                })
-                .collect()
-        }
-    };
     let states = if settings.engine_state { 2 } else { 1 };
+    // Each stage's stored points (the whole grid without a band) and the
+    // points its predecessor's candidates reach from them.
+    let stored: Vec<(usize, usize)> = (0..=n)
+        .map(|k| band.map_or((0, m - 1), |(b, _)| b.stored(&g, k)))
+        .collect();
+    let reach = match band {
+        None => vec![(0, m - 1); n + 1],
+        Some(_) => reached(p, &g, &stored),
+    };
     let start_fuel = if settings.engine_state {
         p.engine_start_fuel_g
     } else {
         0.0
     };
-    let evaluations: u64 = p.steps.iter().map(|s| (m * states * s.len()) as u64).sum();
+    let evaluations: u64 = p
+        .steps
+        .iter()
+        .zip(&stored)
+        .map(|(s, &(a, z))| ((z + 1 - a) * states * s.len()) as u64)
+        .sum();
 
     let t0 = Instant::now();
-    // Cost-to-go per stage in f32, over each stage's band: [k][state][j].
+    // Cost-to-go per stage in f32, over its stored points: [k][state][j].
     let mut rows = Vec::with_capacity(n + 1);
     let mut total = 0usize;
-    for &(first, last) in &span {
+    for &(first, last) in &stored {
         let len = last + 1 - first;
         rows.push((total, first, len));
         total += states * len;
     }
     let mut history = vec![0f32; total];
     let mut boundaries: Vec<Option<Boundary>> = vec![None; n + 1];
-    // Where each stage's values may be finite: the band and its continuation
-    // above the floor (everywhere without a band). Outside it the working
-    // arrays hold +∞, so a stage touches only its own range.
-    let active: Vec<(usize, usize)> = (0..=n)
-        .map(|k| match band {
-            None => (0, m - 1),
-            Some(_) => {
-                let ((first, last), (floor, rr)) = (span[k], reach[k]);
-                (first.saturating_sub(rr).max(floor).min(first), (last + rr).min(m - 1))
-            }
-        })
-        .collect();
-    let (a_n, z_n) = active[n];
     let mut jn: Vec<f64> = g
         .soc
         .iter()
-        .enumerate()
-        .map(|(j, &s)| {
-            if s >= p.soc.final_min && (a_n..=z_n).contains(&j) {
+        .map(|&s| {
+            if s >= p.soc.final_min {
                 0.0
             } else {
                 f64::INFINITY
@@ -173,6 +198,10 @@ pub(super) fn backward(
         }
     };
     let mut jc = vec![f64::INFINITY; states * m];
+    // The points of `jc` a band's stage last wrote (it holds stage k + 2 when
+    // stage k is solved): reset to +∞ where this stage does not write.
+    let mut written_jc: Option<(usize, usize)> = None;
+    let mut written_jn = (0, m - 1);
     let mut pruned_stages = 0usize;
     let weighted = !settings.battery.is_zero();
     let simd = if settings.simd && !weighted {
@@ -190,8 +219,7 @@ pub(super) fn backward(
     for k in (0..n).rev() {
         let st = &p.steps[k];
         let kappa = p.battery.soc_per_amp(st.dt_s);
-        let (first, last) = span[k];
-        let (nf, nl) = span[k + 1];
+        let (lo, hi) = stored[k];
         let bn = boundaries[k + 1];
         let (jn_off, jn_on) = if states == 2 {
             jn.split_at(m)
@@ -200,19 +228,13 @@ pub(super) fn backward(
         };
         let jn_of = [jn_off, jn_on];
         let nodes = [Boundary::node(bn, 0), Boundary::node(bn, states - 1)];
-        // Pruning needs J_{k+1} non-increasing where candidates land: over the
-        // band and its continuation (above that the kernel's low-side test
-        // takes the continuation's top as the window's).
-        let (rf, rr) = reach[k + 1];
-        let (nf, nl) = if band.is_some() {
-            (nf.saturating_sub(rr).max(rf), (nl + rr).min(m - 1))
-        } else {
-            (nf, nl)
-        };
+        // Pruning needs J_{k+1} non-increasing where the candidates land (the
+        // whole grid, or what a band's points reach).
+        let (ra, rz) = reach[k + 1];
         let prune = settings.prune
             && !weighted
-            && non_increasing(&jn_off[nf..=nl], nodes[0])
-            && non_increasing(&jn_on[nf..=nl], nodes[1]);
+            && non_increasing(&jn_off[ra..=rz], nodes[0])
+            && non_increasing(&jn_on[ra..=rz], nodes[1]);
         pruned_stages += usize::from(prune);
         let stage = Stage {
             p,
@@ -225,7 +247,9 @@ pub(super) fn backward(
             nodes,
             start_fuel,
             battery: weighted.then_some((settings.battery, st.dt_s)),
-            top: g.soc[nl].min(p.soc.max),
+            // Past what a band's points reach J is +∞ for want of values, not
+            // for the window: the low-side test takes that as the top.
+            top: if rz + 1 == m { p.soc.max } else { g.soc[rz] },
         };
         let (jc_off, jc_on) = jc.split_at_mut(m);
         // The stage's serial work (its boundary node, J_{k+1} into the history,
@@ -233,21 +257,17 @@ pub(super) fn backward(
         // between stages, where the other threads would wait for it.
         let ((), bk) = rayon::join(
             || {
-                // The band's points, in the whole chunks that hold them (the
-                // chunks the unbanded solve uses, so its bits are kept).
-                let lo = first / CHUNK * CHUNK;
-                let hi = ((last / CHUNK + 1) * CHUNK).min(m);
                 if states == 2 {
-                    jc_off[lo..hi]
+                    jc_off[lo..=hi]
                         .par_chunks_mut(CHUNK)
-                        .zip(jc_on[lo..hi].par_chunks_mut(CHUNK))
+                        .zip(jc_on[lo..=hi].par_chunks_mut(CHUNK))
                         .enumerate()
                         .with_max_len(1)
                         .for_each(|(ci, (o_off, o_on))| {
                             stage.run(simd, lo + ci * CHUNK, o_off, Some(o_on));
                         });
                 } else {
-                    jc_off[lo..hi]
+                    jc_off[lo..=hi]
                         .par_chunks_mut(CHUNK)
                         .enumerate()
                         .with_max_len(1)
@@ -259,50 +279,50 @@ pub(super) fn backward(
                 if k > 0 {
                     fill_padded(&mut padded_next, &p.steps[k - 1]);
                 }
-                // Without a boundary at k+1 (the final constraint no longer
-                // binds there) the lowest feasible grid node stands in for it:
-                // where a step must discharge whatever the control, the edge of
-                // the feasible region then moves by the true SoC change rather
-                // than by a whole grid cell per step (which, over a long
-                // shortfall, made a feasible problem infeasible).
-                bn.or_else(|| lowest_finite_node(&g, &jn, states, m, active[k + 1].0))
-                    .and_then(|b| boundary_step(p, k, b, settings.engine_state, &settings.battery))
+                match band {
+                    // Without a boundary at k+1 (the final constraint no
+                    // longer binds there) the lowest feasible grid node stands
+                    // in for it: where a step must discharge whatever the
+                    // control, the edge of the feasible region then moves by
+                    // the true SoC change rather than by a whole grid cell per
+                    // step (which, over a long shortfall, made a feasible
+                    // problem infeasible).
+                    None => bn.or_else(|| lowest_finite_node(&g, &jn, states, m)),
+                    // A band's lowest finite point is its own edge, not the
+                    // problem's: without a boundary the coarse pass's.
+                    Some((_, coarse)) if bn.is_none() => return coarse.boundaries[k],
+                    Some(_) => bn,
+                }
+                .and_then(|b| boundary_step(p, k, b, settings.engine_state, &settings.battery))
             },
         );
         boundaries[k] = bk;
-        if band.is_some() {
-            // Outside the stage's active range +∞ (what the buffer held two
-            // stages on, and the whole chunks' points past it); inside it, the
-            // band's ends continued as the history's rows read them.
-            let (a, z) = active[k];
-            let (rf, rr) = reach[k];
-            let lo = first / CHUNK * CHUNK;
-            let hi = ((last / CHUNK + 1) * CHUNK).min(m) - 1;
-            // (The buffer held stage k + 2.)
-            let (old_a, old_z) = active.get(k + 2).copied().unwrap_or((a, z));
-            let (from, to) = (a.min(lo).min(old_a), z.max(hi).max(old_z));
+        if let Some((_, coarse)) = band {
+            // Around the stored points, what stage k − 1's candidates reach:
+            // the coarse pass's values; elsewhere (what the buffer held two
+            // stages on included) +∞.
+            let (ra, rz) = reach[k];
+            let (wa, wz) = written_jc.map_or((ra.min(lo), rz.max(hi)), |(a, z)| {
+                (a.min(ra).min(lo), z.max(rz).max(hi))
+            });
             for s in 0..states {
+                let outside = Outside {
+                    grid: &coarse.grid,
+                    values: coarse.stage(k, s, None).values,
+                    node: Boundary::node(coarse.boundaries[k], s),
+                    soc: &g.soc,
+                };
                 let row = &mut jc[s * m..(s + 1) * m];
-                let (lo_edge, lo_in) = (row[first], row[(first + 1).min(last)]);
-                let (hi_edge, hi_in) = (row[last], row[last.saturating_sub(1).max(first)]);
-                for (j, v) in row.iter_mut().enumerate().take(to + 1).skip(from) {
-                    *v = if j < rf || j < a || j > z {
-                        f64::INFINITY
-                    } else if (first..=last).contains(&j) {
-                        continue;
-                    } else if j < first && last > first {
-                        continued(lo_edge, lo_in, first - j)
-                    } else if j > last && last > first && j - last <= rr {
-                        continued(hi_edge, hi_in, j - last)
+                for j in (wa..=wz).filter(|j| !(lo..=hi).contains(j)) {
+                    row[j] = if (ra..=rz).contains(&j) {
+                        outside.at(j)
                     } else {
                         f64::INFINITY
                     };
                 }
             }
-        }
-        if band.is_some() && std::env::var("BAND_TRACE").ok().and_then(|s| s.parse::<usize>().ok()).is_some_and(|kk| k.abs_diff(kk) <= 3) {
-            let fin: Vec<usize> = (0..m).filter(|&j| jc[j] < f64::INFINITY).collect();
-            eprintln!("stage {k}: band {}..={} ({:.4}..{:.4}) active {:?} finite {:?}..{:?} (n={}) prune {prune}", first, last, g.soc[first], g.soc[last], active[k], fin.first().map(|&j| g.soc[j]), fin.last().map(|&j| g.soc[j]), fin.len());
+            written_jc = Some(written_jn);
+            written_jn = (ra.min(lo), rz.max(hi));
         }
         std::mem::swap(&mut jn, &mut jc);
         std::mem::swap(&mut padded, &mut padded_next);
@@ -314,7 +334,6 @@ pub(super) fn backward(
         states,
         history,
         rows,
-        reach,
         boundaries,
         pruned_stages,
         simd: simd.is_some(),
@@ -324,23 +343,6 @@ pub(super) fn backward(
     }
 }
 
-/// Per stage `0..=N`, the lowest SoC from which the target can still be met
-/// (the boundary line, down to the window's foot where it falls below it).
-fn floor_line(p: &Problem, settings: &DpSettings) -> Vec<f64> {
-    let n = p.steps.len();
-    let mut floors = vec![p.soc.min; n + 1];
-    floors[n] = p.soc.final_min.max(p.soc.min);
-    for k in (0..n).rev() {
-        let next = Boundary {
-            soc: floors[k + 1],
-            cost: [0.0, 0.0],
-        };
-        floors[k] = boundary_step(p, k, next, settings.engine_state, &settings.battery)
-            .map_or(p.soc.min, |b| b.soc.max(p.soc.min));
-    }
-    floors
-}
-
 /// The lowest grid node where either engine state's cost-to-go is finite, as a
 /// boundary node (costs per state; an infinite one stays infinite).
 fn lowest_finite_node(
@@ -348,10 +350,9 @@ fn lowest_finite_node(
     j: &[f64],
     states: usize,
     m: usize,
-    from: usize,
 ) -> Option<Boundary> {
     let cost = |state: usize, i: usize| j[state.min(states - 1) * m + i];
-    let i = (from..m).find(|&i| cost(0, i) < f64::INFINITY || cost(1, i) < f64::INFINITY)?;
+    let i = (0..m).find(|&i| cost(0, i) < f64::INFINITY || cost(1, i) < f64::INFINITY)?;
     Some(Boundary {
         soc: g.soc[i],
         cost: [cost(0, i), cost(1, i)],

@@ -60,9 +60,13 @@ const ABS_MARGIN_G: f64 = 1e-12;
 /// over a cell (the most any candidate's deviates from affine is taken at the
 /// mid-point of the extreme candidates, where it peaks; see `curvature`).
 const CURVATURE_SAFETY: f64 = 4.0;
-/// Fine cell of the bound in SoC: its cost-to-go is smooth in the chemical
-/// energy, so a coarse grid loses little (measured in docs/certified-dp.md).
+/// Fine cell of the bound in SoC at first: its cost-to-go is smooth in the
+/// chemical energy, so a coarse grid loses little (measured in
+/// docs/certified-dp.md).
 pub const BOUND_CELL: f64 = 0.01;
+/// The finest cell a certified solve refines the bound's grid to (each halving
+/// doubles its cost; the curvature margin and the dips shrink with the cell).
+pub const BOUND_CELL_MIN: f64 = 0.0025;
 /// How far beyond the window the fine cells reach (SoC).
 const FINE_BEYOND: f64 = 0.1;
 /// How far beyond the fine cells the coarse ones reach (SoC): the relaxed
@@ -94,6 +98,8 @@ pub struct LowerBound {
     pub evaluations: u64,
     /// Wall time \[s\].
     pub seconds: f64,
+    /// The fine cell of the grid that gave it (SoC).
+    pub cell_soc: f64,
 }
 
 impl LowerBound {
@@ -107,6 +113,7 @@ impl LowerBound {
             pruned_stages: 0,
             evaluations: 0,
             seconds: 0.0,
+            cell_soc: 0.0,
         }
     }
 }
@@ -471,105 +478,160 @@ pub fn lower_bound(
     settings: &DpSettings,
     guess: f64,
 ) -> Result<LowerBound, Unavailable> {
-    let t0 = std::time::Instant::now();
-    let setup = Setup::new(p, settings)?;
-    let (mut evaluations, mut pruned_stages) = (0u64, 0usize);
-    let count = std::cell::Cell::new(0usize);
-    let mut best = (f64::NEG_INFINITY, 0.0);
-    let mut eval = |price: f64| -> Result<f64, Unavailable> {
-        let r = setup.value(price)?;
-        if std::env::var("BOUND_DEBUG").is_ok() {
-            eprintln!(
-                "price {price:.5e}: {:.4} surplus {:.3e} J pruned {}",
-                r.value, r.surplus_j, r.pruned
-            );
+    let mut search = BoundSearch::new(p, settings, guess)?;
+    while search.improve()? {}
+    Ok(search.best())
+}
+
+/// The search of the price for the best bound, one evaluation at a time, so
+/// that a certified solve stops it as soon as its bracket is within its
+/// tolerance (every evaluated price gives a valid bound; the best one counts).
+///
+/// `Φ_λ` is concave in `λ`, its slope minus the relaxed path's final surplus:
+/// the top is where the surplus changes sign. The search brackets it from the
+/// guess, widening, then closes in by regula falsi (Illinois).
+pub struct BoundSearch<'a> {
+    setup: Setup<'a>,
+    settings: DpSettings,
+    cell: f64,
+    seconds: f64,
+    /// The next price to evaluate, `None` when the search is over.
+    next: Option<f64>,
+    /// The highest price with a surplus ≤ 0 and the lowest with one > 0
+    /// (price, surplus; NaN: none yet).
+    lo: (f64, f64),
+    hi: (f64, f64),
+    factor: f64,
+    side: i8,
+    /// Prices evaluated on the current cell.
+    evaluated_at_cell: usize,
+    best: LowerBound,
+}
+
+impl<'a> BoundSearch<'a> {
+    /// The search from `guess` \[g/J\] (a fixed fallback where it is not a
+    /// positive number); `Err` where no bound can be proven.
+    pub fn new(p: &'a Problem, settings: &DpSettings, guess: f64) -> Result<Self, Unavailable> {
+        let t0 = std::time::Instant::now();
+        let setup = Setup::new(p, settings, BOUND_CELL)?;
+        let price = if guess.is_finite() && guess > 0.0 {
+            guess
+        } else {
+            6e-5
+        };
+        Ok(BoundSearch {
+            setup,
+            settings: settings.clone(),
+            cell: BOUND_CELL,
+            seconds: t0.elapsed().as_secs_f64(),
+            next: Some(price),
+            lo: (f64::NAN, f64::NAN),
+            hi: (f64::NAN, f64::NAN),
+            factor: PRICE_STEP,
+            side: 0,
+            evaluated_at_cell: 0,
+            best: LowerBound {
+                lower_bound_g: f64::NEG_INFINITY,
+                ..LowerBound::zero()
+            },
+        })
+    }
+
+    /// The search again on cells half as wide, from the best price so far (the
+    /// best bound so far kept: it stays proven); `Ok(false)` when the cell is
+    /// already the finest.
+    pub fn refine_cell(&mut self) -> Result<bool, Unavailable> {
+        if self.cell / 2.0 < BOUND_CELL_MIN * (1.0 - 1e-9) {
+            return Ok(false);
         }
-        evaluations += r.evaluations;
-        pruned_stages += r.pruned;
-        count.set(count.get() + 1);
-        if r.value > best.0 {
-            best = (r.value, price);
+        let t = std::time::Instant::now();
+        self.cell /= 2.0;
+        self.setup = Setup::new(self.setup.p, &self.settings, self.cell)?;
+        self.seconds += t.elapsed().as_secs_f64();
+        self.next = Some(self.best.price_g_per_j).filter(|x| x.is_finite());
+        self.lo = (f64::NAN, f64::NAN);
+        self.hi = (f64::NAN, f64::NAN);
+        self.factor = PRICE_STEP / 4.0;
+        self.side = 0;
+        self.evaluated_at_cell = 0;
+        Ok(self.next.is_some())
+    }
+
+    /// The best bound so far (`−∞` before the first evaluation).
+    pub fn best(&self) -> LowerBound {
+        self.best.clone()
+    }
+
+    /// Evaluates the next price; `Ok(false)` when the search is over (nothing
+    /// evaluated).
+    pub fn improve(&mut self) -> Result<bool, Unavailable> {
+        if self.evaluated_at_cell >= PRICE_EVALUATIONS {
+            return Ok(false);
         }
-        Ok(r.surplus_j)
-    };
-    // Φ_λ is concave in λ, its slope minus the relaxed path's final surplus:
-    // the top is where the surplus changes sign. Bracket it from the guess,
-    // then regula falsi (Illinois); every evaluated price gives a valid bound,
-    // the best one is reported.
-    let mut lam = if guess.is_finite() && guess > 0.0 {
-        guess
-    } else {
-        6e-5
-    };
-    let mut h = eval(lam)?;
-    let (mut lo, mut hi) = if h > 0.0 {
-        ((0.0, f64::NAN), (lam, h))
-    } else {
-        ((lam, h), (f64::NAN, f64::NAN))
-    };
-    // Widen until the surplus changes sign (or the price reaches 0: the
-    // target is not binding there, Φ_0 is the bound).
-    let mut factor = PRICE_STEP;
-    while count.get() < PRICE_EVALUATIONS && (lo.1.is_nan() || hi.1.is_nan()) {
+        let Some(price) = self.next else {
+            return Ok(false);
+        };
+        let t = std::time::Instant::now();
+        let r = self.setup.value(price)?;
+        self.seconds += t.elapsed().as_secs_f64();
+        self.evaluated_at_cell += 1;
+        let b = &mut self.best;
+        b.prices += 1;
+        b.evaluations += r.evaluations;
+        b.pruned_stages += r.pruned;
+        b.seconds = self.seconds;
+        if r.value > b.lower_bound_g {
+            b.lower_bound_g = r.value;
+            b.price_g_per_j = price;
+            b.cell_soc = self.cell;
+        }
+        self.next = self.after(price, r.surplus_j);
+        Ok(true)
+    }
+
+    /// The price to evaluate after `price`, whose relaxed path ended `h` \[J\]
+    /// above the target.
+    fn after(&mut self, price: f64, h: f64) -> Option<f64> {
+        if h > 0.0 {
+            if self.side == 1 {
+                self.lo.1 *= 0.5;
+            }
+            self.hi = (price, h);
+            self.side = if self.lo.1.is_nan() { 0 } else { 1 };
+        } else {
+            if self.side == -1 {
+                self.hi.1 *= 0.5;
+            }
+            self.lo = (price, h);
+            self.side = if self.hi.1.is_nan() { 0 } else { -1 };
+        }
+        let (lo, hi) = (self.lo, self.hi);
+        if lo.1.is_nan() {
+            // Every surplus so far > 0: a lower price (down to 0, where the
+            // target does not bind and Φ_0 is the bound).
+            if price == 0.0 {
+                return None;
+            }
+            let lam = price / (1.0 + self.factor);
+            self.factor *= 2.0;
+            return Some(if lam < 1e-3 * hi.0 { 0.0 } else { lam });
+        }
         if hi.1.is_nan() {
-            lam *= 1.0 + factor;
-        } else {
-            lam /= 1.0 + factor;
-            if lam < 1e-3 * hi.0 {
-                lam = 0.0;
-            }
+            let lam = price * (1.0 + self.factor);
+            self.factor *= 2.0;
+            return Some(lam);
         }
-        h = eval(lam)?;
-        if h > 0.0 {
-            hi = (lam, h);
-        } else {
-            lo = (lam, h);
+        if lo.1 >= 0.0 || (hi.0 - lo.0) <= PRICE_TOL * hi.0 {
+            return None;
         }
-        if lam == 0.0 {
-            break;
-        }
-        factor *= 2.0;
+        let lam = lo.0 - lo.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
+        (lam > lo.0 && lam < hi.0).then_some(lam)
     }
-    let mut side = 0i8;
-    while count.get() < PRICE_EVALUATIONS && !lo.1.is_nan() && !hi.1.is_nan() && lo.1 < 0.0 {
-        let (a, b) = (lo, hi);
-        lam = a.0 - a.1 * (b.0 - a.0) / (b.1 - a.1);
-        if !(lam > a.0 && lam < b.0) || (b.0 - a.0) <= PRICE_TOL * b.0 {
-            break;
-        }
-        h = eval(lam)?;
-        if h > 0.0 {
-            hi = (lam, h);
-            if side == 1 {
-                lo.1 *= 0.5;
-            }
-            side = 1;
-        } else {
-            lo = (lam, h);
-            if side == -1 {
-                hi.1 *= 0.5;
-            }
-            side = -1;
-        }
-    }
-    let prices = count.get();
-    Ok(LowerBound {
-        lower_bound_g: best.0,
-        price_g_per_j: best.1,
-        prices,
-        pruned_stages,
-        evaluations,
-        seconds: t0.elapsed().as_secs_f64(),
-    })
 }
 
 impl<'a> Setup<'a> {
-    fn new(p: &'a Problem, settings: &DpSettings) -> Result<Self, Unavailable> {
+    fn new(p: &'a Problem, settings: &DpSettings, cell: f64) -> Result<Self, Unavailable> {
         check_power_limit(p)?;
-        let cell = std::env::var("BOUND_CELL")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(BOUND_CELL);
         let g = Grid::new(p, cell);
         let n = p.steps.len();
         let curvature = (0..n).map(|k| curvature(p, &g, k)).collect();

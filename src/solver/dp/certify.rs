@@ -12,8 +12,8 @@
 
 use super::super::problem::Problem;
 use super::backward::Band;
-use super::bound::{lower_bound, LowerBound, Unavailable};
-use super::{solve, solve_in_band, DpError, DpSettings, DpSolution, DpStatus};
+use super::bound::{BoundSearch, LowerBound, Unavailable};
+use super::{solve_in_band, solve_keeping, DpError, DpSettings, DpSolution, DpStatus};
 
 /// Each refinement's grid spacing against the one before.
 pub const REFINE_FACTOR: f64 = 4.0;
@@ -163,75 +163,132 @@ pub fn solve_certified(
     if let Some(t) = tolerance {
         t.check().map_err(CertifyError::Tolerance)?;
     }
-    let mut best = solve(p, settings, progress)?;
+    let (mut best, coarse) = solve_keeping(p, settings, progress)?;
     let base_step = settings.soc_step;
-    let lb = if best.status != DpStatus::Optimal {
+    let mut search = if best.status != DpStatus::Optimal {
         // No path: nothing to bracket (the problem's infeasibility is the
         // result).
         Err(Unavailable::NoPath)
     } else if best.fuel_g <= 0.0 {
         // A path without fuel: nothing burns less (fuel is never negative).
-        Ok(LowerBound::zero())
+        Ok(None)
     } else if !settings.battery.is_zero() {
         Err(Unavailable::Weighted)
     } else {
-        lower_bound(p, settings, price_guess(p, &best))
+        BoundSearch::new(p, settings, price_guess(p, &best)).map(Some)
     };
-    let mut cert = Certificate {
-        lower_bound: lb,
-        refinements: 0,
-        tolerance,
-        base_step,
-        band_half_width: None,
+    // Each step of the search may still find the bound unproven.
+    let improve = |search: &mut Result<Option<BoundSearch>, Unavailable>| -> bool {
+        match search {
+            Ok(Some(s)) => match s.improve() {
+                Ok(more) => more,
+                Err(e) => {
+                    *search = Err(e);
+                    false
+                }
+            },
+            _ => false,
+        }
     };
-    if let (Some(t), Some(l)) = (tolerance, cert.lower_bound_g()) {
-        let allowed = t.allowed_g(l);
-        let mut step = base_step;
-        while best.fuel_g - l > allowed && cert.refinements < MAX_REFINEMENTS {
+    let refine_cell = |search: &mut Result<Option<BoundSearch>, Unavailable>| -> bool {
+        match search {
+            Ok(Some(s)) => match s.refine_cell() {
+                Ok(more) => more,
+                Err(e) => {
+                    *search = Err(e);
+                    false
+                }
+            },
+            _ => false,
+        }
+    };
+    let bound_of = |search: &Result<Option<BoundSearch>, Unavailable>| match search {
+        Ok(Some(s)) => Ok(s.best()),
+        Ok(None) => Ok(LowerBound::zero()),
+        Err(e) => Err(e.clone()),
+    };
+    improve(&mut search);
+    let mut refinements = 0;
+    let mut band_half_width = None;
+    let mut step = base_step;
+    // The two ways to narrow the bracket, taken in turn while the tolerance is
+    // not met: a refinement pass (a lower path) and a price of the bound's
+    // search (a higher bound); each stops when it has nothing more to give.
+    let (mut refining, mut searching) = (tolerance.is_some(), true);
+    let mut turn_refine = true;
+    let mut stalls = 0;
+    loop {
+        let l = match bound_of(&search) {
+            Ok(b) => b.lower_bound_g,
+            Err(_) => break,
+        };
+        if let Some(t) = tolerance {
+            if best.fuel_g - l <= t.allowed_g(l) {
+                break;
+            }
+        }
+        refining &= refinements < MAX_REFINEMENTS;
+        if !refining && !searching {
+            break;
+        }
+        if turn_refine && refining {
             let half = (BAND_STEPS * step).max(BAND_MIN);
-            step /= REFINE_FACTOR;
+            let fine_step = step / REFINE_FACTOR;
             let band = Band {
                 lo: best.soc.iter().map(|s| (s - half).max(p.soc.min)).collect(),
                 hi: best.soc.iter().map(|s| (s + half).min(p.soc.max)).collect(),
             };
             let fine = DpSettings {
-                soc_step: step,
+                soc_step: fine_step,
                 keep_cost_to_go: false,
                 ..settings.clone()
             };
-            let sol = match solve_in_band(p, &fine, &band, &|_| {}) {
+            let sol = match solve_in_band(p, &fine, &band, &coarse) {
                 Ok(sol) => sol,
                 Err(DpError::Memory(m)) => {
+                    let (u, allowed) = (best.fuel_g, tolerance.map_or(0.0, |t| t.allowed_g(l)));
                     return Err(ToleranceUnreachable {
-                        bracket_g: best.fuel_g - l,
-                        bracket_pct: if l > 0.0 {
-                            100.0 * (best.fuel_g - l) / l
-                        } else {
-                            f64::INFINITY
-                        },
+                        bracket_g: u - l,
+                        bracket_pct: if l > 0.0 { 100.0 * (u - l) / l } else { f64::INFINITY },
                         allowed_g: allowed,
-                        refinements: cert.refinements,
+                        refinements,
                         memory: m.to_string(),
                     }
-                    .into())
+                    .into());
                 }
                 Err(e) => return Err(e.into()),
             };
-            cert.refinements += 1;
-            if std::env::var("REFINE_DEBUG").is_ok() {
-                eprintln!("pass {} step {step:.3e} half {half}: {:?} fuel {:.3} (best {:.3}) {:.2}s", cert.refinements, sol.status, sol.fuel_g, best.fuel_g, sol.backward_s + sol.forward_s);
-            }
+            refinements += 1;
+            step = fine_step;
             if sol.status == DpStatus::Optimal && sol.fuel_g < best.fuel_g {
-                // The pass's figures, and the history of the first pass kept
-                // for the caller who asked for it.
-                let history = best.cost_to_go.take();
-                best = DpSolution {
-                    cost_to_go: history,
-                    ..sol
-                };
-                cert.band_half_width = Some(half);
+                best = sol;
+                band_half_width = Some(half);
+                stalls = 0;
+            } else {
+                // Two finer bands in a row that find no better path: the grid
+                // is not what is left of the bracket.
+                stalls += 1;
+                refining = stalls < 2;
+            }
+        } else if searching {
+            searching = improve(&mut search);
+            if !searching && tolerance.is_some() {
+                // The price is found on this grid: the bound's cells halved.
+                searching = refine_cell(&mut search);
             }
         }
+        turn_refine = !turn_refine;
+    }
+    let cert = Certificate {
+        lower_bound: bound_of(&search),
+        refinements,
+        tolerance,
+        base_step,
+        band_half_width,
+    };
+    if settings.keep_cost_to_go {
+        // The uniform pass's history: a band's is ragged.
+        best.cost_to_go = Some(coarse.into_cost_to_go(p));
     }
     best.certificate = Some(cert);
     Ok(best)

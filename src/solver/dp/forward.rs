@@ -10,13 +10,19 @@ use super::backward::Backward;
 use super::grid::Boundary;
 use super::{DpSettings, DpSolution, DpStatus};
 
-/// The optimal path from `SoC_init` on the backward pass's cost-to-go.
-pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSolution {
+/// The optimal path from `SoC_init` on the backward pass's cost-to-go (a
+/// refinement's: with the coarse pass's values around its band).
+pub(super) fn forward(
+    p: &Problem,
+    settings: &DpSettings,
+    b: &Backward,
+    coarse: Option<&Backward>,
+) -> DpSolution {
     // Forward pass from the true initial state.
     let t1 = Instant::now();
     let (g, states, n) = (&b.grid, b.states, p.steps.len());
     let (boundaries, start_fuel) = (&b.boundaries, b.start_fuel);
-    let stage = |k: usize, state: usize| b.stage(k, state);
+    let stage = |k: usize, state: usize| b.stage(k, state, coarse);
     let cost_to_go_g = g.interp(&stage(0, 0), p.soc.init, Boundary::node(boundaries[0], 0));
     let mut sol = DpSolution {
         status: DpStatus::Optimal,
@@ -103,14 +109,6 @@ pub(super) fn forward(p: &Problem, settings: &DpSettings, b: &Backward) -> DpSol
                 && best.is_none_or(|(bc, _, _)| cost.total_cmp(&bc) == Ordering::Less)
             {
                 best = Some((cost, c, step.soc_next));
-            }
-        }
-        if best.is_none() && std::env::var("FWD_TRACE").is_ok() {
-            for c in 0..st.len() {
-                let r = p.battery.step(s, st.power_w[c], st.dt_s);
-                let ns = usize::from(st.engine_on(c) && states == 2);
-                let row = stage(k + 1, ns);
-                eprintln!("  c {c} P {:.0} -> {:?} row first {} len {} floor {} reach {} v {:?}", st.power_w[c], r.map(|x| x.soc_next), row.first, row.values.len(), row.floor, row.reach, r.map(|x| g.interp(&row, x.soc_next, Boundary::node(boundaries[k + 1], ns))));
             }
         }
         let Some((_, c, s_next)) = best else {

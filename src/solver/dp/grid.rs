@@ -29,59 +29,44 @@ impl Values for [f32] {
     }
 }
 
-/// One stage's stored cost-to-go over its band: grid points `first..first +
-/// values.len()`, continued linearly from each end for `reach` points (see
-/// [`extend`]) but never below grid point `floor` (below it the target is
-/// out of reach), `+∞` elsewhere.
+/// One stage's stored cost-to-go: grid points `first..first + values.len()`
+/// (the whole grid, or a refinement's band), and outside them the coarse
+/// pass's cost-to-go at the same SoC where a refinement has one (`+∞`
+/// without).
 #[derive(Clone, Copy)]
 pub(super) struct Row<'a> {
     pub(super) first: usize,
     pub(super) values: &'a [f32],
-    pub(super) floor: usize,
-    pub(super) reach: usize,
+    pub(super) outside: Option<Outside<'a>>,
+}
+
+/// The coarse pass's cost-to-go of one stage, read at this grid's SoCs.
+#[derive(Clone, Copy)]
+pub(super) struct Outside<'a> {
+    /// The coarse grid.
+    pub(super) grid: &'a Grid,
+    /// Its cost-to-go over the whole window.
+    pub(super) values: &'a [f32],
+    /// Its boundary node.
+    pub(super) node: Option<(f64, f64)>,
+    /// The SoC of each point of the fine grid.
+    pub(super) soc: &'a [f64],
+}
+
+impl Outside<'_> {
+    /// The coarse cost-to-go at fine grid point `i`.
+    pub(super) fn at(&self, i: usize) -> f64 {
+        self.grid.interp(self.values, self.soc[i], self.node)
+    }
 }
 
 impl Values for Row<'_> {
     #[inline(always)]
     fn at(&self, i: usize) -> f64 {
-        let v = |j: usize| f64::from(self.values[j]);
-        let n = self.values.len();
-        if i < self.floor {
-            return f64::INFINITY;
+        match i.checked_sub(self.first) {
+            Some(j) if j < self.values.len() => f64::from(self.values[j]),
+            _ => self.outside.map_or(f64::INFINITY, |o| o.at(i)),
         }
-        if let Some(j) = i.checked_sub(self.first) {
-            if j < n {
-                return v(j);
-            }
-            // Above the band.
-            let d = j + 1 - n;
-            return if d <= self.reach && n >= 2 {
-                continued(v(n - 1), v(n - 2), d)
-            } else {
-                f64::INFINITY
-            };
-        }
-        let d = self.first - i;
-        if d <= self.reach && n >= 2 {
-            continued(v(0), v(1), d)
-        } else {
-            f64::INFINITY
-        }
-    }
-}
-
-/// The cost-to-go `d` grid points beyond a band's end whose value is `edge`
-/// and whose neighbour inside is `inside`: continued with their slope, `+∞`
-/// when the end is. A refinement's band is a restriction the solver makes, not
-/// a limit of the problem: `+∞` beyond it would erode the band's feasible part
-/// by a cell per stage wherever its edge is not on the path's grid points
-/// (interpolating a finite value with `+∞` gives `+∞`), until nothing is left.
-#[inline(always)]
-pub(super) fn continued(edge: f64, inside: f64, d: usize) -> f64 {
-    if edge < f64::INFINITY && inside < f64::INFINITY {
-        edge + (edge - inside) * d as f64
-    } else {
-        edge
     }
 }
 

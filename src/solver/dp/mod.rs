@@ -40,8 +40,8 @@ mod forward;
 mod grid;
 mod kernel;
 
-pub use backward::Band;
-pub use bound::{lower_bound, LowerBound, Unavailable};
+use backward::Band;
+pub use bound::{lower_bound, BoundSearch, LowerBound, Unavailable};
 pub use certify::{
     solve_certified, CertifyError, Certificate, Tolerance, ToleranceUnreachable, BAND_MIN,
     BAND_STEPS, MAX_REFINEMENTS, REFINE_FACTOR,
@@ -257,6 +257,19 @@ pub fn solve(
     settings: &DpSettings,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<DpSolution, DpError> {
+    let (mut sol, b) = solve_keeping(p, settings, progress)?;
+    if settings.keep_cost_to_go {
+        sol.cost_to_go = Some(b.into_cost_to_go(p));
+    }
+    Ok(sol)
+}
+
+/// [`solve`], the backward pass kept (a refinement reads it around its band).
+fn solve_keeping(
+    p: &Problem,
+    settings: &DpSettings,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<(DpSolution, backward::Backward), DpError> {
     check(p, settings)?;
     // On a worker thread of the pool: each stage's parallel loop then forks and
     // joins among the workers. Called from outside the pool (the command line's
@@ -264,39 +277,45 @@ pub fn solve(
     // block until woken, two thread wake-ups per stage.
     Ok(rayon::scope(|_| {
         let b = backward::backward(p, settings, None, progress);
-        let mut sol = forward::forward(p, settings, &b);
-        if settings.keep_cost_to_go {
-            let shape = (p.steps.len() + 1, b.states, b.grid.m);
-            sol.cost_to_go = Some(CostToGo {
-                values: ndarray::Array3::from_shape_vec(shape, b.history)
-                    .expect("the history holds (N+1) × states × grid points values"),
-                soc: b.grid.soc,
-            });
-        }
-        sol
+        let sol = forward::forward(p, settings, &b, None);
+        (sol, b)
     }))
 }
 
-/// [`solve`] restricted to a band of SoC per stage (a refinement: the grid
-/// of `settings.soc_step` is stored only inside the band, the cost-to-go is
-/// `+∞` outside, so the path found is feasible and its fuel an upper bound of
-/// the optimum). The memory check counts the band's points.
-pub fn solve_in_band(
+impl backward::Backward {
+    /// The history of an unbanded pass as the `[stage, engine state, SoC]` array.
+    pub(super) fn into_cost_to_go(self, p: &Problem) -> CostToGo {
+        let shape = (p.steps.len() + 1, self.states, self.grid.m);
+        CostToGo {
+            values: ndarray::Array3::from_shape_vec(shape, self.history)
+                .expect("the history holds (N+1) × states × grid points values"),
+            soc: self.grid.soc,
+        }
+    }
+}
+
+/// [`solve`] on the points of a band of SoC per stage, the pass `coarse`
+/// standing in around it (a refinement, see [`certify`]). The memory check
+/// counts the band's points.
+fn solve_in_band(
     p: &Problem,
     settings: &DpSettings,
     band: &Band,
-    progress: &(dyn Fn(usize) + Sync),
+    coarse: &backward::Backward,
 ) -> Result<DpSolution, DpError> {
     crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
+    // Each stage's band widened to whole chunks (at most one more on each side).
     let points: f64 = band
         .lo
         .iter()
         .zip(&band.hi)
-        .map(|(lo, hi)| ((hi - lo).max(0.0) / settings.soc_step).floor() + 1.0)
+        .map(|(lo, hi)| ((hi - lo).max(0.0) / settings.soc_step).floor() + 1.0 + 2.0 * CHUNK as f64)
         .sum();
     let states = if settings.engine_state { 2.0 } else { 1.0 };
     let m = ((p.soc.max - p.soc.min) / settings.soc_step).floor() + 1.0;
-    let bytes = points * states * 4.0 + m * (2.0 * states + 4.0) * 8.0 + (p.steps.len() as f64 + 1.0) * 64.0;
+    let bytes = points * states * 4.0
+        + m * (2.0 * states + 4.0) * 8.0
+        + (p.steps.len() as f64 + 1.0) * 64.0;
     crate::limits::check_memory(
         format!(
             "the refined DP on `{}` ({} steps, SoC step {} in a band)",
@@ -309,8 +328,8 @@ pub fn solve_in_band(
         "use a looser --tolerance or a coarser --soc-step",
     )?;
     Ok(rayon::scope(|_| {
-        let b = backward::backward(p, settings, Some(band), progress);
-        forward::forward(p, settings, &b)
+        let b = backward::backward(p, settings, Some((band, coarse)), &|_| {});
+        forward::forward(p, settings, &b, Some(coarse))
     }))
 }
 
