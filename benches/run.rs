@@ -1,5 +1,5 @@
 //! A reduced `emsbench run`: two trips (trip7, trip2) × every default strategy at
-//! the default 0.1 % grid, without the report's experiments, with 1 thread and
+//! the default 0.1 % grid certified to the run's tolerance, without the report's experiments, with 1 thread and
 //! with all. Throughput: cases per second.
 
 use std::sync::atomic::AtomicBool;
@@ -16,6 +16,7 @@ fn bench(c: &mut Criterion) {
             .map(|s| s.to_string())
             .collect(),
         soc_step: 0.001,
+        tolerance: Some(emsbench::solver::Tolerance::RUN),
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),
         convex: false,

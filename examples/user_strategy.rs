@@ -121,6 +121,7 @@ fn run_example() -> Result<(), Box<dyn std::error::Error>> {
             .map(String::from)
             .to_vec(),
         soc_step: if quick { 0.002 } else { 0.001 },
+        tolerance: Some(emsbench::solver::Tolerance::RUN),
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),
         convex: false,

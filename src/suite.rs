@@ -60,6 +60,8 @@ pub struct Request {
     pub settings: StrategySettings,
     /// DP grid spacing.
     pub soc_step: f64,
+    /// The tolerance every DP is certified to.
+    pub tolerance: Option<crate::solver::Tolerance>,
     /// Largest allocation of one DP solve \[bytes\].
     pub max_memory_bytes: u64,
     /// The trip-distance study, the sweep and the convex cross-check.
@@ -171,6 +173,7 @@ pub fn plan(req: &Request, note: &dyn Fn(String)) -> Result<Vec<Planned>, SuiteE
             cycles: req.cycles.clone(),
             strategies: own,
             soc_step: req.soc_step,
+            tolerance: req.tolerance,
             settings: req.settings.clone(),
             max_memory_bytes: req.max_memory_bytes,
             registry: registry.clone(),

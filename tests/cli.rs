@@ -511,7 +511,6 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
             .unwrap();
     let rows = rows.as_array().unwrap();
     assert_eq!(rows.len(), 8);
-    let tol_pct = 100.0 * emsbench::solver::grid_tolerance(0.002);
     for r in rows {
         for key in [
             "cycle",
@@ -536,8 +535,10 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
             if r["strategy"] == "dp" {
                 assert!(r["gap_pct"].is_null());
             } else {
-                let gap = r["gap_pct"].as_f64().unwrap();
-                assert!(gap >= -tol_pct, "{r}");
+                // No strategy below the DP's proven lower bound.
+                let lower = r["dp_lower_g"].as_f64().unwrap();
+                assert!(r["fuel_corrected_g"].as_f64().unwrap() >= lower, "{r}");
+                assert_eq!(r["below_bound"], false, "{r}");
             }
         } else {
             // The cycle the car cannot follow: a row per strategy, with the step.

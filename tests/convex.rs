@@ -5,7 +5,7 @@ use emsbench::convex::{cross_check, socp::ConvexStatus, socp::FuelModel, Schedul
 use emsbench::cycle::DriveCycle;
 use emsbench::model::{CandidateTable, Model};
 use emsbench::sim::{self, SimOptions};
-use emsbench::solver::{self, grid_tolerance, DpSettings, DpSolution, Problem};
+use emsbench::solver::{self, DpSettings, DpSolution, Problem};
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::{cycle, vehicle::Vehicle};
 
@@ -26,8 +26,16 @@ fn trip7() -> (Model, DriveCycle, Vec<CandidateTable>, DpSolution) {
     let trip = cycle::resolve("trip7").unwrap();
     let tables = model.tables(&trip).unwrap();
     let p = Problem::from_tables(&model, &trip, &tables, STEP);
-    let dp = solver::solve_dp(&p, &DpSettings::default(), &|_| {}).unwrap();
+    let dp = solver::solve_certified(&p, &DpSettings::default(), None, &|_| {}).unwrap();
     (model, trip, tables, dp)
+}
+
+/// The DP's proven lower bound on the optimum.
+fn lower(dp: &DpSolution) -> f64 {
+    dp.certificate
+        .as_ref()
+        .and_then(|c| c.lower_bound_g())
+        .expect("a lower bound on trip7")
 }
 
 #[test]
@@ -43,12 +51,12 @@ fn convex_split_on_the_dp_schedule_matches_the_dp() {
         cc.fuel_corrected_g,
         dp.fuel_g
     );
-    // DP ≤ every strategy on the same model, up to the DP's grid error.
-    assert!(rel >= -grid_tolerance(STEP), "{rel}");
+    // No schedule's split below the DP's proven lower bound on the optimum.
+    assert!(cc.fuel_corrected_g >= lower(&dp), "{cc:?}");
     // The programme's own optimum: no worse than the DP's (continuous split on
-    // the exact hull), up to the grid error.
+    // the exact hull), up to the DP's bracket.
     assert!(
-        cc.objective_g <= dp.fuel_g * (1.0 + grid_tolerance(STEP)),
+        cc.objective_g <= dp.fuel_g + (dp.fuel_g - lower(&dp)),
         "{cc:?}"
     );
     // The loss cone is tight at the optimum; the polished point is feasible;
@@ -98,9 +106,9 @@ fn convex_split_on_the_rule_schedule_lies_between_the_dp_and_the_rule() {
         // rule's own split, no better than the DP's optimum.
         assert!(cc.fuel_corrected_g <= rule_g, "{cc:?} vs rule {rule_g}");
         assert!(
-            cc.fuel_corrected_g >= dp.fuel_g * (1.0 - grid_tolerance(STEP)),
-            "{cc:?} vs DP {}",
-            dp.fuel_g
+            cc.fuel_corrected_g >= lower(&dp),
+            "{cc:?} vs the DP's lower bound {}",
+            lower(&dp)
         );
     }
 }

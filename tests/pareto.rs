@@ -6,7 +6,10 @@ use emsbench::analysis::{pareto, Objective};
 use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::{self, trajectory_csv, SimOptions};
-use emsbench::solver::{self, grid_tolerance, DpSettings, PmpSettings};
+use emsbench::solver::{self, DpSettings, PmpSettings};
+
+/// The front's tolerance per SoC step of its grid (relative).
+const FRONT_GRID_ERROR_PER_STEP: f64 = 5.0;
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::vehicle::{library, BatteryWeights};
 
@@ -151,7 +154,10 @@ fn the_front_is_monotone_and_the_weighted_optimum_beats_every_strategy_in_its_ob
         )
         .unwrap();
         assert_eq!(p.front.len(), weights.len());
-        let tol = grid_tolerance(step);
+        // The weighted DP has no proven bound (it minimises another objective):
+        // the front's order holds to its grid's error, measured below 4 SoC
+        // steps' worth (relative) on the built-in car.
+        let tol = FRONT_GRID_ERROR_PER_STEP * step;
         let measure = |f: &emsbench::analysis::pareto::FrontPoint| match objective {
             Objective::Loss => f.battery_loss_kj,
             Objective::Wear => f.ah_throughput,

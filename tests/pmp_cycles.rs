@@ -8,7 +8,7 @@ use emsbench::cycle::{self, parse_csv, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::SimOptions;
 use emsbench::solver::{
-    grid_tolerance, shoot_pmp, solve_dp, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
+    shoot_pmp, solve_certified, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
 };
 use emsbench::vehicle::{Vehicle, VehicleConfig};
 
@@ -85,6 +85,8 @@ fn heavy() -> Model {
 struct Outcome {
     name: String,
     dp_g: f64,
+    /// The DP's proven lower bound.
+    lower_g: f64,
     dp_soc: f64,
     pmp_g: f64,
     pmp_soc: f64,
@@ -95,16 +97,19 @@ struct Outcome {
 fn compare(model: &Model, c: &DriveCycle, label: &str) -> Outcome {
     let tables = model.tables(c).unwrap();
     let p = Problem::from_tables(model, c, &tables, STEP);
-    let dp = solve_dp(
+    let dp = solve_certified(
         &p,
         &DpSettings {
             soc_step: STEP,
             ..DpSettings::default()
         },
+        None,
         &|_| {},
     )
     .unwrap();
     assert_eq!(dp.status, DpStatus::Optimal, "{label}");
+    let lower_g = dp.certificate.as_ref().and_then(|c| c.lower_bound_g());
+    let lower_g = lower_g.unwrap_or_else(|| panic!("{label}: no lower bound"));
     let pmp = shoot_pmp(
         model,
         c,
@@ -116,6 +121,7 @@ fn compare(model: &Model, c: &DriveCycle, label: &str) -> Outcome {
     Outcome {
         name: label.to_string(),
         dp_g: dp.fuel_g,
+        lower_g,
         dp_soc: *dp.soc.last().unwrap(),
         pmp_g: pmp.run.metrics.fuel_corrected_g,
         pmp_soc: pmp.run.metrics.soc_final,
@@ -216,20 +222,23 @@ fn pmp_meets_the_target_and_the_dp_on_cycles_unlike_the_trips() {
             o.pmp_soc
         );
         let gap = (o.pmp_g - o.dp_g) / o.dp_g;
+        // Within 1 % of the DP, or inside the DP's bracket.
+        let bracket = (o.dp_g - o.lower_g) / o.dp_g;
         assert!(
-            gap.abs() <= PMP_VS_DP.max(grid_tolerance(STEP)),
+            gap.abs() <= PMP_VS_DP.max(bracket),
             "{}: PMP {:.2} g against the DP's {:.2} g ({:+.2} %)",
             o.name,
             o.pmp_g,
             o.dp_g,
             100.0 * gap
         );
-        // Below the DP by more than its grid error would mean a modelling difference.
+        // Below the DP's proven lower bound would mean a modelling difference.
         assert!(
-            gap >= -grid_tolerance(STEP),
-            "{}: {:+.3} %",
+            o.pmp_g >= o.lower_g,
+            "{}: PMP {} below the DP's lower bound {}",
             o.name,
-            100.0 * gap
+            o.pmp_g,
+            o.lower_g
         );
     }
     // The set exercises the binding target, not only the easy inactive case.

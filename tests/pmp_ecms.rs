@@ -6,7 +6,7 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::{simulate_tables, SimOptions};
 use emsbench::solver::{
-    grid_tolerance, shoot_pmp, solve_dp, DpSettings, DpStatus, PmpPolicy, PmpSettings, PmpStatus,
+    shoot_pmp, solve_certified, solve_dp, DpSettings, DpStatus, PmpPolicy, PmpSettings, PmpStatus,
     Problem,
 };
 use emsbench::strategy::{build, Ecms, EcmsMode, EcmsSettings, StrategySettings};
@@ -25,6 +25,8 @@ fn now() -> std::time::Instant {
 struct TripResult {
     name: &'static str,
     dp: f64,
+    /// The DP's proven lower bound on the optimum.
+    lower: f64,
     pmp: f64,
     others: Vec<(String, f64)>,
 }
@@ -33,16 +35,19 @@ fn evaluate(model: &Model, name: &'static str) -> TripResult {
     let c = cycle::builtin(name).unwrap();
     let tables = model.tables(&c).unwrap();
     let p = Problem::from_tables(model, &c, &tables, STEP);
-    let dp = solve_dp(
+    let dp = solve_certified(
         &p,
         &DpSettings {
             soc_step: STEP,
             ..DpSettings::default()
         },
+        None,
         &|_| {},
     )
     .unwrap();
     assert_eq!(dp.status, DpStatus::Optimal, "{name}");
+    let lower = dp.certificate.as_ref().and_then(|c| c.lower_bound_g());
+    let lower = lower.unwrap_or_else(|| panic!("{name}: no lower bound"));
     let opts = SimOptions::default();
     let pmp = shoot_pmp(model, &c, &tables, &PmpSettings::default(), &opts).unwrap();
     assert_eq!(pmp.status, PmpStatus::Optimal, "{name}");
@@ -58,6 +63,7 @@ fn evaluate(model: &Model, name: &'static str) -> TripResult {
     TripResult {
         name,
         dp: dp.fuel_g,
+        lower,
         pmp: pmp.run.metrics.fuel_corrected_g,
         others,
     }
@@ -71,7 +77,6 @@ fn pmp_near_dp_and_no_strategy_below_dp_on_every_trip() {
         .par_iter()
         .map(|&name| evaluate(&model, name))
         .collect();
-    let tol = grid_tolerance(STEP);
     for r in &results {
         let gap = (r.pmp - r.dp) / r.dp;
         println!(
@@ -94,10 +99,10 @@ fn pmp_near_dp_and_no_strategy_below_dp_on_every_trip() {
                 100.0 * (fuel - r.dp) / r.dp
             );
             assert!(
-                *fuel >= r.dp * (1.0 - tol),
-                "{}: {s} {fuel} below dp {} beyond the grid tolerance",
+                *fuel >= r.lower,
+                "{}: {s} {fuel} below the DP's proven lower bound {}",
                 r.name,
-                r.dp
+                r.lower
             );
         }
     }

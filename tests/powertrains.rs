@@ -13,7 +13,7 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::{simulate_tables, SimOptions};
 use emsbench::solver::{
-    grid_tolerance, shoot_pmp, solve_dp, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
+    shoot_pmp, solve_certified, solve_dp, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
 };
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::vehicle::{library, Vehicle, VehicleConfig};
@@ -98,6 +98,8 @@ fn library_factors_are_each_vehicles_own() {
 struct Row {
     label: String,
     dp_g: f64,
+    /// The DP's proven lower bound on the optimum.
+    lower_g: f64,
     strategies: Vec<(String, f64)>,
     pmp: Option<(f64, PmpStatus)>,
     dp_soc_n: f64,
@@ -107,12 +109,13 @@ fn score(v: &Vehicle, c: &DriveCycle, label: &str) -> Row {
     let model = Model::new(v.clone());
     let tables = model.tables(c).unwrap();
     let p = Problem::from_tables(&model, c, &tables, STEP);
-    let dp = solve_dp(
+    let dp = solve_certified(
         &p,
         &DpSettings {
             soc_step: STEP,
             ..DpSettings::default()
         },
+        None,
         &|_| {},
     )
     .unwrap();
@@ -146,6 +149,11 @@ fn score(v: &Vehicle, c: &DriveCycle, label: &str) -> Row {
     Row {
         label: label.to_string(),
         dp_g: dp.fuel_g,
+        lower_g: dp
+            .certificate
+            .as_ref()
+            .and_then(|c| c.lower_bound_g())
+            .unwrap_or_else(|| panic!("{label}: no lower bound")),
         strategies,
         pmp,
         dp_soc_n: *dp.soc.last().unwrap(),
@@ -195,7 +203,6 @@ fn dp_is_below_every_strategy_on_every_layout() {
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    let tol = grid_tolerance(STEP);
     println!("| case | DP g | DP SoC_N | PMP | rule-cdcs | ecms-blended | ecms-cdcs | aecms |");
     for r in &rows {
         let pmp = r
@@ -219,15 +226,14 @@ fn dp_is_below_every_strategy_on_every_layout() {
     for r in &rows {
         for (name, g) in &r.strategies {
             assert!(
-                r.dp_g <= g * (1.0 + tol) + 1e-9,
-                "{}: DP {} above {name} {g}",
+                r.lower_g <= *g,
+                "{}: {name} {g} below the DP's proven lower bound {}",
                 r.label,
-                r.dp_g
+                r.lower_g
             );
         }
         // The PMP: within 1 % of the DP where it says optimal and the target
-        // binds (the DP burns fuel), and never below the DP by more than the
-        // grid tolerance.
+        // binds (the DP burns fuel), and never below the DP's lower bound.
         if let Some((g, status)) = &r.pmp {
             let g = *g;
             if *status == PmpStatus::Optimal && r.dp_g > 1.0 {
@@ -240,9 +246,10 @@ fn dp_is_below_every_strategy_on_every_layout() {
             }
             if status.is_optimal() {
                 assert!(
-                    g >= r.dp_g * (1.0 - tol) - 1e-9,
-                    "{}: PMP {g} below DP",
-                    r.label
+                    g >= r.lower_g,
+                    "{}: PMP {g} below the DP's lower bound {}",
+                    r.label,
+                    r.lower_g
                 );
             }
         }
@@ -274,7 +281,6 @@ fn the_p2_free_gear_is_never_worse_than_its_schedule() {
             "{name} {spec}: free gear {a:.2} g, shift schedule {b:.2} g ({:+.2} %)",
             100.0 * (a - b) / b
         );
-        assert!(a <= b * (1.0 + grid_tolerance(STEP)), "{a} vs {b}");
         assert!(
             a < b,
             "{name}: the free gear choice finds nothing better on {spec}"

@@ -127,6 +127,32 @@ class Solution:
         """The co-state as an ECMS equivalence factor per sample (masked where undefined)."""
         return self._column("s")
 
+    @property
+    def lower_bound_g(self) -> float | None:
+        """The DP's proven lower bound on the optimum [g] (None: not proven, see
+        ``report["lower_bound_note"]``; or not a DP)."""
+        return (self.report or {}).get("lower_bound_g")
+
+    @property
+    def bracket_g(self) -> float | None:
+        """The DP's fuel minus its lower bound [g]: the optimum lies in between."""
+        return (self.report or {}).get("bracket_g")
+
+    @property
+    def bracket_pct(self) -> float | None:
+        """:attr:`bracket_g` in % of the lower bound."""
+        return (self.report or {}).get("bracket_pct")
+
+    @property
+    def refinements(self) -> int:
+        """Refinement passes the certified DP ran (0: the uniform grid's path)."""
+        return (self.report or {}).get("refinements", 0)
+
+    @property
+    def certified(self) -> bool:
+        """The bracket is within the tolerance asked for."""
+        return bool((self.report or {}).get("certified", False))
+
     def _column(self, name: str) -> np.ndarray:
         if self.trajectory is None:
             raise ValueError(f"{self.method} has no trajectory ({self.status}: {self.reason})")
@@ -166,9 +192,12 @@ def dp(
     cost_to_go: bool = False,
     loss_weight: float = 0.0,
     wear_weight: float = 0.0,
+    tolerance: float | None = None,
+    tolerance_g: float | None = None,
 ) -> Solution:
     """The global optimum by dynamic programming on the SoC grid
-    (``emsbench dp``).
+    (``emsbench dp``), certified: beside its path's fuel a proven lower bound
+    on the optimum (``Solution.lower_bound_g``, ``bracket_g``, ``bracket_pct``).
 
     ``cycle``: a :class:`Cycle` or a built-in name; ``vehicle``: a
     :class:`Vehicle`, a library name or None (the built-in car).
@@ -179,11 +208,17 @@ def dp(
     (``+inf`` where the constraints cannot be met). ``loss_weight`` [g per kJ]
     and ``wear_weight`` [g per Ah] price the battery's loss and charge
     throughput in the objective (0: least fuel, the benchmark's problem).
+    ``tolerance`` [%] (with its floor ``tolerance_g`` [g], default 1): refine
+    the grid in a band around the path until the bracket is within it
+    (``Solution.certified``); ``ValueError`` for a tolerance <= 0 or NaN, and
+    ``MemoryError``-like ``RuntimeError`` when memory runs out first.
 
     An infeasible problem is a Solution with status ``infeasible`` and its
     ``reason`` (no exception: it is a finding about the problem).
     """
-    d = _emsbench.dp(cycle, vehicle, soc_step, engine_state, max_memory_gb, cost_to_go, loss_weight, wear_weight)
+    d = _emsbench.dp(
+        cycle, vehicle, soc_step, engine_state, max_memory_gb, cost_to_go, loss_weight, wear_weight, tolerance, tolerance_g
+    )
     report = d["report"]
     return Solution(
         method="dp",

@@ -455,9 +455,11 @@ fn default_settings(py: Python<'_>) -> PyResult<Py<PyAny>> {
 
 /// The DP on a cycle, as `emsbench dp --cycle` computes it. Returns a dict:
 /// `report` (the CLI's `--json`), `trajectory` (when optimal), `path`, and with
-/// `cost_to_go` the stage × engine state × SoC array and its `soc_grid`.
+/// `cost_to_go` the stage × engine state × SoC array and its `soc_grid`. With
+/// `tolerance` (% ; floor `tolerance_g` grams, default 1) the DP is refined
+/// until its bracket is within it.
 #[pyfunction]
-#[pyo3(signature = (cycle, vehicle = None, soc_step = 0.001, engine_state = true, max_memory_gb = None, cost_to_go = false, loss_weight = 0.0, wear_weight = 0.0))]
+#[pyo3(signature = (cycle, vehicle = None, soc_step = 0.001, engine_state = true, max_memory_gb = None, cost_to_go = false, loss_weight = 0.0, wear_weight = 0.0, tolerance = None, tolerance_g = None))]
 #[allow(clippy::too_many_arguments)]
 fn dp<'py>(
     py: Python<'py>,
@@ -469,7 +471,26 @@ fn dp<'py>(
     cost_to_go: bool,
     loss_weight: f64,
     wear_weight: f64,
+    tolerance: Option<f64>,
+    tolerance_g: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let tolerance = match (tolerance, tolerance_g) {
+        (None, None) => None,
+        (None, Some(_)) => {
+            return Err(value_error(
+                "tolerance_g is the floor of a tolerance: give tolerance (in %) too",
+            ))
+        }
+        (Some(pct), g) => {
+            let t = solver::Tolerance {
+                pct,
+                g: g.unwrap_or(1.0),
+            };
+            t.check()
+                .map_err(|e| value_error(format!("tolerance {pct}: {e}")))?;
+            Some(t)
+        }
+    };
     let cycle = cycle_of(cycle)?;
     let model = model_of(py, vehicle)?;
     let battery = emsbench::vehicle::BatteryWeights {
@@ -485,6 +506,7 @@ fn dp<'py>(
         engine_state,
         max_memory_bytes: max_memory(max_memory_gb)?,
         keep_cost_to_go: cost_to_go,
+        tolerance,
         ..DpSettings::default()
     };
     let started = Instant::now();

@@ -13,7 +13,7 @@ import emsbench
 from conftest import assert_trajectory_equals_csv, run_cli
 
 # Timings differ between two runs; every other figure must not.
-TIMINGS = {"backward_s", "forward_s", "runtime_s", "evaluations_per_s", "peak_memory_mb", "solve_s"}
+TIMINGS = {"backward_s", "forward_s", "runtime_s", "evaluations_per_s", "peak_memory_mb", "solve_s", "bound_s"}
 
 
 def without_timings(d: dict) -> dict:
@@ -83,10 +83,28 @@ def test_dp_is_below_every_strategy_on_home_made_cycles(hilly_csv):
     repeated = emsbench.Cycle.builtin("udds*2")
     for cycle in (steady, hilly, repeated):
         dp = emsbench.dp(cycle, "toyota-prius-like")
-        tol = 0.005 * dp.fuel_corrected_g  # the grid tolerance at 0.1 % SoC
+        assert dp.lower_bound_g is not None and dp.lower_bound_g <= dp.fuel_g
         for strategy in ("rule-cdcs", "ecms-cdcs", "aecms"):
             run = emsbench.simulate(cycle, "toyota-prius-like", strategy)
-            assert dp.fuel_corrected_g <= run.fuel_corrected_g + tol, (cycle, strategy)
+            assert dp.lower_bound_g <= run.fuel_corrected_g, (cycle, strategy)
+
+
+def test_a_certified_dp_equals_the_cli_and_refuses_a_bad_tolerance(cli, tmp_path):
+    # The 330e on the motorway: its uniform grid's bracket is wide, refinement closes it.
+    args = ("artemis-motorway150", "bmw-330e-like")
+    run_cli(cli, "dp", "--cycle", args[0], "--vehicle", args[1], "--tolerance", "0.3", "--tolerance-g", "2",
+            "--json", str(tmp_path / "c.json"))
+    expected = json.loads((tmp_path / "c.json").read_text())
+    sol = emsbench.dp(*args, tolerance=0.3, tolerance_g=2.0)
+    assert without_timings(sol.report) == without_timings(expected)
+    assert sol.certified and sol.refinements > 0
+    assert sol.bracket_g == pytest.approx(sol.fuel_g - sol.lower_bound_g)
+    assert sol.bracket_g <= 2.0
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="tolerance"):
+            emsbench.dp("udds", tolerance=bad)
+    with pytest.raises(ValueError, match="tolerance_g"):
+        emsbench.dp("udds", tolerance_g=1.0)
 
 
 def test_a_weighted_dp_trades_fuel_for_battery_loss(cli, tmp_path):

@@ -55,9 +55,15 @@ pub struct Args {
     /// Strategy settings file.
     #[arg(long, value_name = "FILE")]
     settings: Option<PathBuf>,
-    /// DP grid spacing.
+    /// DP grid spacing of the first, uniform pass (the certified DP then
+    /// refines in a band around its path).
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    /// Every case's DP is certified: refined until its path's fuel is within
+    /// this tolerance of the proven lower bound (default 0.3 % or 2 g), so a
+    /// gap measures the strategy, not the grid.
+    #[command(flatten)]
+    tolerance: ToleranceArgs,
     /// Largest allocation of one DP solve [GB] (default 8.6 GB = 8 GiB).
     #[arg(long, value_name = "GB")]
     max_memory: Option<f64>,
@@ -113,6 +119,7 @@ pub fn exec(a: &Args) -> Result<()> {
         }),
         settings: load_settings(a.settings.as_deref())?,
         soc_step: a.soc_step,
+        tolerance: a.tolerance.get(Some(emsbench::solver::Tolerance::RUN))?,
         max_memory_bytes: max_memory(a.max_memory)?,
         experiments: !a.no_experiments,
         trajectories: a.trajectories,
@@ -270,6 +277,34 @@ pub fn exec(a: &Args) -> Result<()> {
             );
         }
         return Err(CasesFailed(failed.len()).into());
+    }
+    // A strategy below the proven lower bound cannot be: the bound or the one
+    // model is wrong. Said last, so it is what the terminal shows.
+    let below: Vec<String> = finished
+        .vehicles
+        .iter()
+        .flat_map(|(p, o, _)| o.cases.iter().map(move |c| (p, &c.row)))
+        .filter(|(_, r)| r.below_bound)
+        .map(|(p, r)| {
+            format!(
+                "{}{} / {}: corrected fuel {:.2} g below the DP's proven lower bound {:.2} g",
+                if suite { format!("{}: ", p.name) } else { String::new() },
+                r.cycle,
+                r.strategy,
+                r.fuel_corrected_g.unwrap_or(f64::NAN),
+                r.dp_lower_g.unwrap_or(f64::NAN)
+            )
+        })
+        .collect();
+    if !below.is_empty() {
+        for b in &below {
+            eprintln!("DEFECT: {b}");
+        }
+        return Err(Exit2(format!(
+            "{} case(s) below the DP's proven lower bound (listed above): a defect of the bound or of the model; please report it with run.json",
+            below.len()
+        ))
+        .into());
     }
     Ok(())
 }

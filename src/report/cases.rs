@@ -71,6 +71,24 @@ impl<'a> Cases<'a> {
             .is_some_and(|soc| soc <= self.soc_target + TARGET_ACTIVE_TOL)
     }
 
+    /// The DP's bracket on the cycle as a gap [%]: the optimum lies between
+    /// the DP's fuel and this far below it (`100·(m_DP − L)/m_DP`), so a gap
+    /// down to minus this is the optimum within the bracket; `None` without a
+    /// proven bound.
+    pub fn bracket_pct(&self, cycle: &str) -> Option<f64> {
+        let r = self.row(cycle, "dp")?;
+        let (u, l) = (r.fuel_corrected_g?, r.dp_lower_g?);
+        (u > 0.0).then(|| 100.0 * (u - l).max(0.0) / u)
+    }
+
+    /// The largest of [`Cases::bracket_pct`] over `cycles`.
+    pub fn largest_bracket_pct(&self, cycles: &[&str]) -> Option<f64> {
+        cycles
+            .iter()
+            .filter_map(|c| self.bracket_pct(c))
+            .max_by(f64::total_cmp)
+    }
+
     /// Cycles whose DP ends on the target, in run order.
     pub fn active_cycles(&self) -> Vec<&'a str> {
         self.cycles()

@@ -103,8 +103,8 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     let _ =
         writeln!(
         md,
-        "`{}`\n\n{} cases ({} ok) on {} cycles × {} strategies in {:.1} s; DP grid {:.3} % SoC \
-         (grid tolerance {:.2} %); fuel corrected for ending below SoC {:.2} at s = {} (the \
+        "`{}`\n\n{} cases ({} ok) on {} cycles × {} strategies in {:.1} s; DP grid {:.3} % SoC, \
+         {}; fuel corrected for ending below SoC {:.2} at s = {} (the \
          vehicle's s_dis).{}\n",
         r.command,
         r.cases.len(),
@@ -113,7 +113,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         c.strategies().len(),
         r.wall_s,
         100.0 * r.soc_step,
-        100.0 * crate::solver::grid_tolerance(r.soc_step),
+        bracket_text(c),
         soc_target,
         r.model
             .vehicle
@@ -128,8 +128,10 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     md.push_str(
         "Every strategy and the DP run on the same vehicle model and the same per-step \
          candidate table, so a gap measures the strategy alone. The gap is \
-         `(m_corr − m_DP) / m_DP` on corrected fuel; a negative gap larger than the DP's \
-         grid tolerance would be a bug. Machine, vehicle and settings: `run.json`; every \
+         `(m_corr − m_DP) / m_DP` on corrected fuel. Each DP result is certified: beside its \
+         path's fuel (an achievable upper bound of the optimum) it carries a proven lower \
+         bound, so the optimum lies in the bracket between them; a strategy below the lower \
+         bound would be a defect, and the run's exit status says so. Machine, vehicle and settings: `run.json`; every \
          figure below: `summary.csv`, `trajectories/`.\n\n",
     );
 
@@ -175,4 +177,19 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
         gap_averages: averages,
         failed_charts,
     })
+}
+
+/// The DP's certification over the run: the largest bracket, and how many
+/// cycles carry one.
+fn bracket_text(c: &cases::Cases) -> String {
+    let cycles = c.cycles();
+    let with: Vec<f64> = cycles.iter().filter_map(|cy| c.bracket_pct(cy)).collect();
+    let dp = cycles.iter().filter(|cy| c.row(cy, "dp").is_some_and(|r| r.status.is_ok())).count();
+    match with.iter().copied().max_by(f64::total_cmp) {
+        Some(b) => format!(
+            "each DP's optimum bracketed by a proven lower bound ({} of {dp} cycles; largest bracket {b:.2} %)",
+            with.len()
+        ),
+        None => "no DP lower bound (none proven)".to_string(),
+    }
 }

@@ -124,6 +124,16 @@ pub struct Row {
     /// Gap of the corrected fuel to the DP \[g\] (meaningful where the DP burns
     /// little or no fuel and a percentage is not).
     pub gap_g: Option<f64>,
+    /// The cycle's proven lower bound on the optimum \[g\] (the certified DP's;
+    /// on every row of the cycle): the DP's fuel and this bracket the optimum.
+    pub dp_lower_g: Option<f64>,
+    /// The most the gap to the optimum can be [%]: the corrected fuel against
+    /// the lower bound (the gap to the optimum lies in `gap_pct..=gap_max_pct`).
+    pub gap_max_pct: Option<f64>,
+    /// The corrected fuel is below the proven lower bound: a defect (of the
+    /// bound or of the model's one candidate table), flagged in the report and
+    /// the exit status.
+    pub below_bound: bool,
     /// Battery losses \[kJ\].
     pub battery_loss_kj: Option<f64>,
     /// Ah throughput.
@@ -162,6 +172,9 @@ fn row_from(m: &Metrics, status: CaseStatus, s0: Option<f64>, runtime_s: f64) ->
         soc_final: Some(m.soc_final),
         gap_pct: None,
         gap_g: None,
+        dp_lower_g: None,
+        gap_max_pct: None,
+        below_bound: false,
         battery_loss_kj: Some(m.battery_loss_kj),
         ah_throughput: Some(m.ah_throughput),
         engine_starts: Some(m.engine_starts),
@@ -192,6 +205,9 @@ pub(super) fn failed(
             soc_final: None,
             gap_pct: None,
             gap_g: None,
+            dp_lower_g: None,
+            gap_max_pct: None,
+            below_bound: false,
             battery_loss_kj: None,
             ah_throughput: None,
             engine_starts: None,
@@ -228,15 +244,35 @@ pub(super) fn run_case(
             let settings = DpSettings {
                 soc_step: spec.soc_step,
                 max_memory_bytes: spec.max_memory_bytes,
+                tolerance: spec.tolerance,
                 ..DpSettings::default()
             };
             let p = Problem::from_tables(model, cycle, tables, spec.soc_step);
             match solver::solve_dp_and_replay(&p, model, cycle, tables, &settings, &|_| {}, started)
             {
-                Ok(solver::DpRun { run: Some(r), .. }) => Case {
-                    row: row_from(&r.metrics, CaseStatus::Ok, None, elapsed()),
-                    trajectory: Some(r.trajectory),
-                },
+                Ok(solver::DpRun {
+                    run: Some(r),
+                    solution,
+                }) => {
+                    let mut row = row_from(&r.metrics, CaseStatus::Ok, None, elapsed());
+                    let cert = solution.certificate.as_ref();
+                    row.dp_lower_g = cert.and_then(|c| c.lower_bound_g());
+                    row.message = match (cert.and_then(|c| c.unavailable()), solution.bracket_g()) {
+                        (Some(why), _) => Some(format!("no lower bound: {why}")),
+                        (None, Some(b)) if spec.tolerance.is_some() && !solution.certified() => {
+                            Some(format!(
+                                "not certified: the bracket is {b:.2} g ({:.2} %) after {} refinement(s), beyond the tolerance",
+                                solution.bracket_pct().unwrap_or(f64::INFINITY),
+                                cert.map_or(0, |c| c.refinements)
+                            ))
+                        }
+                        _ => None,
+                    };
+                    Case {
+                        row,
+                        trajectory: Some(r.trajectory),
+                    }
+                }
                 Ok(solver::DpRun { solution, .. }) => {
                     let message = match &solution.status {
                         DpStatus::Infeasible {

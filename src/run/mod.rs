@@ -56,8 +56,11 @@ pub struct RunSpec {
     pub cycles: Vec<String>,
     /// Strategy names (`dp`, `pmp` and the causal ones).
     pub strategies: Vec<String>,
-    /// DP grid spacing.
+    /// DP grid spacing (of its first, uniform pass).
     pub soc_step: f64,
+    /// The tolerance the DP is certified to (refined until its bracket is
+    /// within it); `None`: the bracket of the uniform grid, not refined.
+    pub tolerance: Option<crate::solver::Tolerance>,
     /// Strategy settings.
     pub settings: StrategySettings,
     /// Errors of the trip-distance estimate [% of the true distance] at which
@@ -184,6 +187,7 @@ pub fn run(
                 .find(|c| c.row.strategy == "dp" && c.row.status.is_ok())
                 .map(|c| &c.row);
             let dp_fuel = dp.and_then(|r| r.fuel_corrected_g);
+            let dp_lower = dp.and_then(|r| r.dp_lower_g);
             let target_active = dp.and_then(|r| r.soc_final).is_some_and(|soc| {
                 soc <= model.vehicle.config.battery.soc_final + TARGET_ACTIVE_TOL
             });
@@ -191,6 +195,12 @@ pub fn run(
                 if case.row.strategy != "dp" {
                     case.row.gap_pct = gap_pct(dp_fuel, case.row.fuel_corrected_g);
                     case.row.gap_g = dp_fuel.zip(case.row.fuel_corrected_g).map(|(d, f)| f - d);
+                    case.row.dp_lower_g = dp_lower;
+                    case.row.gap_max_pct = gap_pct(dp_lower, case.row.fuel_corrected_g);
+                    case.row.below_bound = case.row.status.is_ok()
+                        && dp_lower
+                            .zip(case.row.fuel_corrected_g)
+                            .is_some_and(|(l, f)| below_bound(f, l));
                 }
             }
             let estimate = if target_active {
@@ -240,6 +250,12 @@ pub fn run(
         }
     }
     out
+}
+
+/// Whether `fuel` is below the lower bound `l` beyond rounding (the bound's
+/// sums and the replay's are of thousands of terms: a relative 1e-9).
+pub fn below_bound(fuel: f64, l: f64) -> bool {
+    fuel < l - 1e-9 * l.abs().max(1.0)
 }
 
 /// The gap of `fuel` to the DP's `dp` [%], where the DP burns fuel at all.

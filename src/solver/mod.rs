@@ -6,7 +6,7 @@ pub mod problem;
 pub mod report;
 
 pub use dp::{
-    grid_tolerance, memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError,
+    memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError,
     CostToGo, DpError, DpSettings, DpSolution, DpStatus, LowerBound, Tolerance, Unavailable,
 };
 pub use pmp::{shoot as shoot_pmp, PmpPolicy, PmpSettings, PmpSolution, PmpStatus};

@@ -27,6 +27,12 @@ struct StudyFile {
     strategies: Option<Vec<String>>,
     #[serde(default = "default_soc_step")]
     soc_step: f64,
+    /// The certified DP's tolerance [%] (default 0.3, as `emsbench run`).
+    #[serde(default)]
+    tolerance_pct: Option<f64>,
+    /// Its absolute floor \[g\] (default 2).
+    #[serde(default)]
+    tolerance_g: Option<f64>,
     #[serde(default)]
     settings: Option<String>,
     #[serde(default)]
@@ -94,6 +100,8 @@ pub struct Study {
     pub strategies: Vec<String>,
     /// The DP's grid spacing.
     pub soc_step: f64,
+    /// The tolerance the DP is certified to.
+    pub tolerance: crate::solver::Tolerance,
     /// Groups in the summary's order.
     pub groups: Vec<Group>,
 }
@@ -147,6 +155,14 @@ impl Study {
         if f.cycles.is_empty() {
             return Err(at("cycles", "empty: give at least one cycle".into()));
         }
+        let run = crate::solver::Tolerance::RUN;
+        let tolerance = crate::solver::Tolerance {
+            pct: f.tolerance_pct.unwrap_or(run.pct),
+            g: f.tolerance_g.unwrap_or(run.g),
+        };
+        tolerance
+            .check()
+            .map_err(|why| at("tolerance_pct / tolerance_g", why))?;
         let mut strategies = f.strategies.clone().unwrap_or_else(|| {
             crate::run::DEFAULT_STRATEGIES
                 .iter()
@@ -332,6 +348,7 @@ impl Study {
                         &stext,
                         digest,
                         f.soc_step,
+                        Some(tolerance),
                         &strategies,
                     );
                     for s in &strategies {
@@ -371,6 +388,7 @@ impl Study {
                 .collect(),
             strategies,
             soc_step: f.soc_step,
+            tolerance,
             groups,
         })
     }

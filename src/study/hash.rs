@@ -40,15 +40,20 @@ fn factors_text(f: Option<Factors>) -> String {
 
 /// The hash of a group (a vehicle variant on a cycle): its resolved vehicle
 /// file, the factors it runs with, the resolved settings, the cycle's digest
-/// ([`cycle_digest`]), the DP's grid spacing and the strategies.
+/// ([`cycle_digest`]), the DP's grid spacing and tolerance, and the
+/// strategies.
 pub(super) fn group_hash(
     vehicle_toml: &str,
     factors: Option<Factors>,
     settings_toml: &str,
     cycle_digest: &str,
     soc_step: f64,
+    tolerance: Option<crate::solver::Tolerance>,
     strategies: &[String],
 ) -> String {
+    let tolerance = tolerance.map_or("none".to_string(), |t| {
+        format!("{:016x} {:016x}", t.pct.to_bits(), t.g.to_bits())
+    });
     let version = env!("CARGO_PKG_VERSION");
     sha256(&[
         FORMAT.as_bytes(),
@@ -58,6 +63,7 @@ pub(super) fn group_hash(
         settings_toml.as_bytes(),
         cycle_digest.as_bytes(),
         &soc_step.to_bits().to_le_bytes(),
+        tolerance.as_bytes(),
         strategies.join(",").as_bytes(),
     ])
 }

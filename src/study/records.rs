@@ -42,6 +42,15 @@ pub struct StudyRow {
     pub gap_pct: Option<f64>,
     /// Gap to the DP \[g\].
     pub gap_g: Option<f64>,
+    /// The DP's proven lower bound on the variant's optimum \[g\].
+    #[serde(default)]
+    pub dp_lower_g: Option<f64>,
+    /// The most the gap to the optimum can be [%] (against the lower bound).
+    #[serde(default)]
+    pub gap_max_pct: Option<f64>,
+    /// Corrected fuel below the proven lower bound: a defect.
+    #[serde(default)]
+    pub below_bound: bool,
     /// Battery losses \[kJ\].
     pub battery_loss_kj: Option<f64>,
     /// Ah throughput.

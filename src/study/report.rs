@@ -361,36 +361,31 @@ pub fn write_report(
         }
         md.push('\n');
     }
-    // Strategies below the DP by more than its grid tolerance: the grid is too
-    // coarse for that variant (a bigger battery makes a SoC step more energy).
-    let tolerance = 100.0 * crate::solver::grid_tolerance(m.index.soc_step);
-    let below: Vec<&&StudyRow> = rows
-        .iter()
-        .filter(|r| r.strategy != "dp" && r.gap_pct.is_some_and(|g| g < -tolerance))
-        .collect();
+    // Strategies below the DP's proven lower bound: cannot be, unless the
+    // bound or the one model is wrong.
+    let below: Vec<&&StudyRow> = rows.iter().filter(|r| r.below_bound).collect();
     if !below.is_empty() {
         let _ = writeln!(
             md,
-            "## Below the DP beyond its grid tolerance
+            "## DEFECT: below the DP's proven lower bound
 
-{} case(s) end more than the DP's grid tolerance at SoC step {} ({tolerance:.2} %) below the DP of their variant: there the DP's grid is too coarse (its error in grams grows with the energy of a SoC step, so with the battery; the gap falls as the step is refined). Refine `soc_step` for these variants before reading their gaps.
+{} case(s) burn less corrected fuel than the proven lower bound on their variant's optimum. That cannot happen if the bound and the one candidate table are right: please report it with the study file.
 
-| vehicle | parameters | cycle | strategy | gap | gap g |
+| vehicle | parameters | cycle | strategy | corrected g | lower bound g |
 |---|---|---|---|---|---|",
-            below.len(),
-            m.index.soc_step
+            below.len()
         );
         for r in &below {
             let params: Vec<String> = r.params.iter().map(|(p, v)| format!("{p} = {v}")).collect();
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {:+.2} % | {:+.1} |",
+                "| {} | {} | {} | {} | {:.2} | {:.2} |",
                 r.vehicle,
                 params.join(", "),
                 r.cycle,
                 r.strategy,
-                r.gap_pct.unwrap_or(0.0),
-                r.gap_g.unwrap_or(0.0)
+                r.fuel_corrected_g.unwrap_or(f64::NAN),
+                r.dp_lower_g.unwrap_or(f64::NAN)
             );
         }
         md.push('\n');

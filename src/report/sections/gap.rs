@@ -80,11 +80,11 @@ fn gap_rows(
         .collect()
 }
 
-/// The gap bars per cycle and strategy: in % (with the DP's grid tolerance as
-/// a band, `tolerance_pct`) or in grams. Where one strategy's bars dwarf the
+/// The gap bars per cycle and strategy: in % (with the DP's largest bracket
+/// as a band below zero, `bracket_pct`) or in grams. Where one strategy's bars dwarf the
 /// others' (its largest is more than 3 × the next strategy's), the axis stops
 /// at 1.3 × the next one's and the cut bars carry their values.
-fn gap_bars(c: &Cases, cycles: &[&str], pct: bool, tolerance_pct: f64) -> Bars {
+fn gap_bars(c: &Cases, cycles: &[&str], pct: bool, bracket_pct: Option<f64>) -> Bars {
     let series: Vec<(String, Vec<Option<f64>>, RGBColor)> = c
         .scored()
         .into_iter()
@@ -109,11 +109,11 @@ fn gap_bars(c: &Cases, cycles: &[&str], pct: bool, tolerance_pct: f64) -> Bars {
         _ => None,
     };
     Bars {
-        band: pct.then(|| {
+        band: bracket_pct.filter(|_| pct).map(|b| {
             (
-                -tolerance_pct,
-                tolerance_pct,
-                format!("DP grid tolerance ±{tolerance_pct:.2} %"),
+                -b,
+                0.0,
+                format!("DP bracket: the optimum lies within {b:.2} % below the DP"),
             )
         }),
         y_max,
@@ -195,17 +195,14 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) -> Vec
         table(md, &head, &rows);
         let file = chart_path("gap_pct");
         md.push_str(
-            "The grey band is the DP's grid tolerance: a gap inside it (PMP's, mostly) is \
-             the optimum to the grid's accuracy; each bar ends in a mark so that one near \
-             zero still shows.\n\n",
+            "The grey band is the DP's largest bracket over these cycles: the optimum lies \
+             between the DP's fuel and its proven lower bound, so a gap inside the band \
+             (PMP's, mostly) may be the optimum itself, and one below it would be a defect \
+             (flagged in the tables). Each bar ends in a mark so that one near zero still \
+             shows.\n\n",
         );
         image(md, "gap to DP per cycle [%]", &file);
-        let bars = gap_bars(
-            c,
-            active,
-            true,
-            100.0 * crate::solver::grid_tolerance(sh.r.soc_step),
-        );
+        let bars = gap_bars(c, active, true, c.largest_bracket_pct(active));
         doc.jobs
             .push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
     }
@@ -226,7 +223,7 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) -> Vec
              1.3 × the next strategy's largest and carry their value (↑).\n\n",
         );
         image(md, "gap to DP per cycle [g]", &file);
-        let bars = gap_bars(c, inactive, false, 0.0);
+        let bars = gap_bars(c, inactive, false, None);
         doc.jobs
             .push((file, Box::new(move |p| plot::bar_chart(&bars, p))));
     }

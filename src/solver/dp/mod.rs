@@ -50,17 +50,6 @@ pub use forward::PathMetrics;
 
 use super::problem::Problem;
 
-/// Relative fuel error of the DP per unit of SoC grid spacing: the optimum
-/// converges to first order in the spacing (linear interpolation of the
-/// cost-to-go). Measured on trip7 at 0.1/0.05/0.025 %: 929.99/928.22/927.37 g
-/// (limit ≈ 926.5 g), an error of 3.8 × spacing; 5 leaves a margin.
-pub const GRID_ERROR_PER_STEP: f64 = 5.0;
-
-/// How far below the DP optimum (relative) another method may land without a
-/// bug: the DP's own grid error at this SoC spacing (0.5 % at 0.1 %).
-pub fn grid_tolerance(soc_step: f64) -> f64 {
-    GRID_ERROR_PER_STEP * soc_step
-}
 
 /// Grid points per parallel task. Each chunk is its own task (no larger leaves),
 /// so a thread that runs out of work steals at most a chunk's worth from the
