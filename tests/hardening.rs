@@ -58,11 +58,20 @@ fn dp_estimates_memory_before_it_allocates() {
 
 #[test]
 fn a_coarse_grid_warns_and_a_percentage_is_refused() {
-    let out = emsbench(&["dp", "--cycle", "nedc", "--soc-step", "0.1"]);
+    // A coarse grid on a trip that burns fuel: its bracket is wide, and said.
+    let out = emsbench(&[
+        "dp",
+        "--cycle",
+        "udds*3",
+        "--vehicle",
+        "toyota-prius-like",
+        "--soc-step",
+        "0.05",
+    ]);
     assert!(out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("warning") && err.contains("grid tolerance"),
+        err.contains("warning") && err.contains("bracket") && err.contains("--tolerance"),
         "{err}"
     );
     let out = emsbench(&["dp", "--cycle", "nedc"]);
@@ -230,7 +239,7 @@ fn complete(path: &std::path::Path) -> Result<(), String> {
 fn a_run_killed_mid_way_leaves_only_complete_files() {
     let dir = tempfile::tempdir().unwrap();
     let mut checked = 0;
-    for (i, delay_ms) in [400u64, 1200, 2500, 4000].into_iter().enumerate() {
+    for (i, delay_ms) in [400u64, 2500, 6000, 12000].into_iter().enumerate() {
         let out = dir.path().join(format!("run{i}"));
         let mut child = Command::new(env!("CARGO_BIN_EXE_emsbench"))
             .args(["run", "--out", out.to_str().unwrap()])

@@ -288,7 +288,11 @@ pub fn exec(a: &Args) -> Result<()> {
         .map(|(p, r)| {
             format!(
                 "{}{} / {}: corrected fuel {:.2} g below the DP's proven lower bound {:.2} g",
-                if suite { format!("{}: ", p.name) } else { String::new() },
+                if suite {
+                    format!("{}: ", p.name)
+                } else {
+                    String::new()
+                },
                 r.cycle,
                 r.strategy,
                 r.fuel_corrected_g.unwrap_or(f64::NAN),

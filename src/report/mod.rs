@@ -184,7 +184,10 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
 fn bracket_text(c: &cases::Cases) -> String {
     let cycles = c.cycles();
     let with: Vec<f64> = cycles.iter().filter_map(|cy| c.bracket_pct(cy)).collect();
-    let dp = cycles.iter().filter(|cy| c.row(cy, "dp").is_some_and(|r| r.status.is_ok())).count();
+    let dp = cycles
+        .iter()
+        .filter(|cy| c.row(cy, "dp").is_some_and(|r| r.status.is_ok()))
+        .count();
     match with.iter().copied().max_by(f64::total_cmp) {
         Some(b) => format!(
             "each DP's optimum bracketed by a proven lower bound ({} of {dp} cycles; largest bracket {b:.2} %)",

@@ -6,8 +6,8 @@ pub mod problem;
 pub mod report;
 
 pub use dp::{
-    memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError,
-    CostToGo, DpError, DpSettings, DpSolution, DpStatus, LowerBound, Tolerance, Unavailable,
+    memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError, CostToGo,
+    DpError, DpSettings, DpSolution, DpStatus, LowerBound, Tolerance, Unavailable,
 };
 pub use pmp::{shoot as shoot_pmp, PmpPolicy, PmpSettings, PmpSolution, PmpStatus};
 pub use problem::{Problem, ProblemError, ProblemFile};

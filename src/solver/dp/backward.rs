@@ -81,7 +81,10 @@ impl Band {
         let first = ((self.lo[k] - g.min) * g.inv_step).ceil().max(0.0) as usize;
         let last = (((self.hi[k] - g.min) * g.inv_step).floor().max(0.0) as usize).min(g.m - 1);
         let first = first.min(last);
-        (first / CHUNK * CHUNK, ((last / CHUNK + 1) * CHUNK).min(g.m) - 1)
+        (
+            first / CHUNK * CHUNK,
+            ((last / CHUNK + 1) * CHUNK).min(g.m) - 1,
+        )
     }
 }
 
@@ -99,7 +102,9 @@ fn reached(p: &Problem, g: &Grid, stored: &[(usize, usize)]) -> Vec<(usize, usiz
             (0..st.len())
                 .filter_map(|c| p.battery.step(s, st.power_w[c], st.dt_s).ok())
                 .map(|b| b.soc_next)
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                })
         };
         let (low, _) = ends(g.soc[lo]);
         let (_, high) = ends(g.soc[hi]);
@@ -345,12 +350,7 @@ pub(super) fn backward(
 
 /// The lowest grid node where either engine state's cost-to-go is finite, as a
 /// boundary node (costs per state; an infinite one stays infinite).
-fn lowest_finite_node(
-    g: &Grid,
-    j: &[f64],
-    states: usize,
-    m: usize,
-) -> Option<Boundary> {
+fn lowest_finite_node(g: &Grid, j: &[f64], states: usize, m: usize) -> Option<Boundary> {
     let cost = |state: usize, i: usize| j[state.min(states - 1) * m + i];
     let i = (0..m).find(|&i| cost(0, i) < f64::INFINITY || cost(1, i) < f64::INFINITY)?;
     Some(Boundary {

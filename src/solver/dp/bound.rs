@@ -75,6 +75,9 @@ const FINE_BEYOND: f64 = 0.1;
 const COARSE_BEYOND: f64 = 1.0;
 /// Coarse cell (SoC), at most.
 const COARSE_CELL: f64 = 0.1;
+/// The price the search starts from without a guess \[g/J\] (an equivalence
+/// factor of about 2.6 at a fuel's 43 MJ/kg).
+const FALLBACK_PRICE: f64 = 6e-5;
 /// Most prices evaluated in the search for the best bound.
 const PRICE_EVALUATIONS: usize = 8;
 /// First step of the bracket's widening from the guess (relative).
@@ -509,15 +512,16 @@ pub struct BoundSearch<'a> {
 }
 
 impl<'a> BoundSearch<'a> {
-    /// The search from `guess` \[g/J\] (a fixed fallback where it is not a
-    /// positive number); `Err` where no bound can be proven.
+    /// The search from `guess` \[g/J\] (0 where the target does not bind; a
+    /// fixed fallback where it is not a number ≥ 0); `Err` where no bound can
+    /// be proven.
     pub fn new(p: &'a Problem, settings: &DpSettings, guess: f64) -> Result<Self, Unavailable> {
         let t0 = std::time::Instant::now();
         let setup = Setup::new(p, settings, BOUND_CELL)?;
-        let price = if guess.is_finite() && guess > 0.0 {
+        let price = if guess.is_finite() && guess >= 0.0 {
             guess
         } else {
-            6e-5
+            FALLBACK_PRICE
         };
         Ok(BoundSearch {
             setup,
@@ -617,6 +621,11 @@ impl<'a> BoundSearch<'a> {
             return Some(if lam < 1e-3 * hi.0 { 0.0 } else { lam });
         }
         if hi.1.is_nan() {
+            if price == 0.0 {
+                // The target binds in the relaxation after all: from a
+                // typical price (an equivalence factor of about 2.6).
+                return Some(FALLBACK_PRICE);
+            }
             let lam = price * (1.0 + self.factor);
             self.factor *= 2.0;
             return Some(lam);

@@ -24,6 +24,8 @@ pub const BAND_STEPS: f64 = 16.0;
 pub const BAND_MIN: f64 = 0.002;
 /// Most refinement passes.
 pub const MAX_REFINEMENTS: usize = 5;
+/// Most prices the bound's search evaluates for a solve without a tolerance.
+pub const UNREFINED_PRICES: usize = 4;
 
 /// How tight a certified solve's bracket must be: within `pct` % of the lower
 /// bound, or within `g` grams (for trips where the optimum burns little).
@@ -222,10 +224,17 @@ pub fn solve_certified(
             Ok(b) => b.lower_bound_g,
             Err(_) => break,
         };
-        if let Some(t) = tolerance {
-            if best.fuel_g - l <= t.allowed_g(l) {
-                break;
+        match tolerance {
+            Some(t) if best.fuel_g - l <= t.allowed_g(l) => break,
+            // Without a tolerance the bracket is reported, not refined: the
+            // search stops once it is as tight as a run's, or after
+            // `UNREFINED_PRICES`.
+            None if best.fuel_g - l <= Tolerance::RUN.allowed_g(l)
+                || bound_of(&search).is_ok_and(|b| b.prices >= UNREFINED_PRICES) =>
+            {
+                break
             }
+            _ => {}
         }
         refining &= refinements < MAX_REFINEMENTS;
         if !refining && !searching {
@@ -249,7 +258,11 @@ pub fn solve_certified(
                     let (u, allowed) = (best.fuel_g, tolerance.map_or(0.0, |t| t.allowed_g(l)));
                     return Err(ToleranceUnreachable {
                         bracket_g: u - l,
-                        bracket_pct: if l > 0.0 { 100.0 * (u - l) / l } else { f64::INFINITY },
+                        bracket_pct: if l > 0.0 {
+                            100.0 * (u - l) / l
+                        } else {
+                            f64::INFINITY
+                        },
                         allowed_g: allowed,
                         refinements,
                         memory: m.to_string(),
@@ -295,8 +308,14 @@ pub fn solve_certified(
 }
 
 /// The price of chemical energy the bound's search starts from \[g/J\]: the DP
-/// path's mean equivalence factor over the Voc-weighted energy.
+/// path's mean equivalence factor over the Voc-weighted energy; 0 where the
+/// path ends above the target by more than two grid steps (the target does not
+/// bind, and the best price is 0: the concave dual falls from there).
 fn price_guess(p: &Problem, sol: &DpSolution) -> f64 {
+    let end = sol.soc.last().copied().unwrap_or(p.soc.init);
+    if end > p.soc.final_min + 2.0 * sol.soc_step {
+        return 0.0;
+    }
     let s: Vec<f64> = sol.s.iter().flatten().copied().collect();
     if s.is_empty() {
         return f64::NAN;

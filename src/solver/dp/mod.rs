@@ -43,13 +43,12 @@ mod kernel;
 use backward::Band;
 pub use bound::{lower_bound, BoundSearch, LowerBound, Unavailable};
 pub use certify::{
-    solve_certified, CertifyError, Certificate, Tolerance, ToleranceUnreachable, BAND_MIN,
+    solve_certified, Certificate, CertifyError, Tolerance, ToleranceUnreachable, BAND_MIN,
     BAND_STEPS, MAX_REFINEMENTS, REFINE_FACTOR,
 };
 pub use forward::PathMetrics;
 
 use super::problem::Problem;
-
 
 /// Grid points per parallel task. Each chunk is its own task (no larger leaves),
 /// so a thread that runs out of work steals at most a chunk's worth from the
