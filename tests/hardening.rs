@@ -57,6 +57,65 @@ fn dp_estimates_memory_before_it_allocates() {
 }
 
 #[test]
+fn a_bad_or_unreachable_tolerance_is_one_message_and_writes_nothing() {
+    for bad in ["0", "-0.3", "nan", "inf"] {
+        fails_with(
+            &["dp", "--cycle", "trip7", "--tolerance", bad],
+            "--tolerance",
+        );
+    }
+    fails_with(
+        &[
+            "run",
+            "--cycles",
+            "udds",
+            "--tolerance",
+            "0",
+            "--out",
+            "/nonexistent/x",
+        ],
+        "--tolerance",
+    );
+    // Below what the memory allows: the bracket reached, the pass refused
+    // with its estimate and the way out; no JSON written. (The V60 with a
+    // 45 Ah battery: each pass keeps closing its bracket, so the passes go
+    // on until one does not fit.)
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("dp.json");
+    let car = dir.path().join("v60-45ah.toml");
+    let toml = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
+    assert!(toml.contains("capacity_ah = 31.2"));
+    std::fs::write(
+        &car,
+        toml.replace("capacity_ah = 31.2", "capacity_ah = 45.0"),
+    )
+    .unwrap();
+    let msg = fails_with(
+        &[
+            "dp",
+            "--cycle",
+            "trip7",
+            "--vehicle",
+            car.to_str().unwrap(),
+            "--tolerance",
+            "0.001",
+            "--tolerance-g",
+            "0",
+            "--max-memory",
+            "0.06",
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        "would not fit",
+    );
+    assert!(
+        msg.contains("--max-memory") && msg.contains("looser --tolerance"),
+        "{msg}"
+    );
+    assert!(!json.exists());
+}
+
+#[test]
 fn a_coarse_grid_warns_and_a_percentage_is_refused() {
     // A coarse grid on a trip that burns fuel: its bracket is wide, and said.
     let out = emsbench(&[

@@ -213,6 +213,12 @@ fn bad_study_files_are_clear_errors() {
         "name = \"x\"\nvehicles = [\"v60-phev-like\"]\ncycles = [\"udds\"]\nsoc_step = 2.0\n",
     );
     assert!(e.contains("soc_step"), "{e}");
+    for bad in ["0.0", "-1.0", "nan"] {
+        let e = load_err(&format!(
+            "name = \"x\"\nvehicles = [\"v60-phev-like\"]\ncycles = [\"udds\"]\ntolerance_pct = {bad}\n"
+        ));
+        assert!(e.contains("tolerance_pct") && e.contains("> 0"), "{e}");
+    }
     for bad in ["4/4", "5/4", "0/0", "-1/4", "1", "a/b", "1/4/2"] {
         let e = study::parse_shard(bad).unwrap_err().to_string();
         assert!(e.contains("0 ≤ I < N"), "{bad}: {e}");

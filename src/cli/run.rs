@@ -59,9 +59,10 @@ pub struct Args {
     /// refines in a band around its path).
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
-    /// Every case's DP is certified: refined until its path's fuel is within
-    /// this tolerance of the proven lower bound (default 0.3 % or 2 g), so a
-    /// gap measures the strategy, not the grid.
+    /// Every case's DP reports its bracket (its path's fuel against a proven
+    /// lower bound on the optimum); with --tolerance it is refined until the
+    /// bracket is within it (e.g. --tolerance 0.3 --tolerance-g 2), so a gap
+    /// measures the strategy, not the grid.
     #[command(flatten)]
     tolerance: ToleranceArgs,
     /// Largest allocation of one DP solve [GB] (default 8.6 GB = 8 GiB).
@@ -119,7 +120,7 @@ pub fn exec(a: &Args) -> Result<()> {
         }),
         settings: load_settings(a.settings.as_deref())?,
         soc_step: a.soc_step,
-        tolerance: a.tolerance.get(Some(emsbench::solver::Tolerance::RUN))?,
+        tolerance: a.tolerance.get(None)?,
         max_memory_bytes: max_memory(a.max_memory)?,
         experiments: !a.no_experiments,
         trajectories: a.trajectories,

@@ -148,7 +148,7 @@ fn run_group(
         cycles: vec![g.cycle_spec.clone()],
         strategies: study.strategies.clone(),
         soc_step: study.soc_step,
-        tolerance: Some(study.tolerance),
+        tolerance: study.tolerance,
         settings: (*g.settings).clone(),
         estimate_errors_pct: Vec::new(),
         convex: false,

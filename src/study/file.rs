@@ -27,7 +27,8 @@ struct StudyFile {
     strategies: Option<Vec<String>>,
     #[serde(default = "default_soc_step")]
     soc_step: f64,
-    /// The certified DP's tolerance [%] (default 0.3, as `emsbench run`).
+    /// The certified DP's tolerance [%] (default: none, the bracket of the
+    /// uniform grid reported).
     #[serde(default)]
     tolerance_pct: Option<f64>,
     /// Its absolute floor \[g\] (default 2).
@@ -100,8 +101,8 @@ pub struct Study {
     pub strategies: Vec<String>,
     /// The DP's grid spacing.
     pub soc_step: f64,
-    /// The tolerance the DP is certified to.
-    pub tolerance: crate::solver::Tolerance,
+    /// The tolerance the DP is certified to (`None`: its bracket reported).
+    pub tolerance: Option<crate::solver::Tolerance>,
     /// Groups in the summary's order.
     pub groups: Vec<Group>,
 }
@@ -155,14 +156,23 @@ impl Study {
         if f.cycles.is_empty() {
             return Err(at("cycles", "empty: give at least one cycle".into()));
         }
-        let run = crate::solver::Tolerance::RUN;
-        let tolerance = crate::solver::Tolerance {
-            pct: f.tolerance_pct.unwrap_or(run.pct),
-            g: f.tolerance_g.unwrap_or(run.g),
+        let tolerance = match (f.tolerance_pct, f.tolerance_g) {
+            (None, None) => None,
+            (None, Some(_)) => {
+                return Err(at(
+                    "tolerance_g",
+                    "the floor of a tolerance: give tolerance_pct too".into(),
+                ))
+            }
+            (Some(pct), g) => {
+                let t = crate::solver::Tolerance {
+                    pct,
+                    g: g.unwrap_or(crate::solver::Tolerance::RUN.g),
+                };
+                t.check().map_err(|why| at("tolerance_pct", why))?;
+                Some(t)
+            }
         };
-        tolerance
-            .check()
-            .map_err(|why| at("tolerance_pct / tolerance_g", why))?;
         let mut strategies = f.strategies.clone().unwrap_or_else(|| {
             crate::run::DEFAULT_STRATEGIES
                 .iter()
@@ -348,7 +358,7 @@ impl Study {
                         &stext,
                         digest,
                         f.soc_step,
-                        Some(tolerance),
+                        tolerance,
                         &strategies,
                     );
                     for s in &strategies {

@@ -561,6 +561,11 @@ impl<'a> BoundSearch<'a> {
         Ok(self.next.is_some())
     }
 
+    /// Prices evaluated on the current cells.
+    pub fn evaluated_at_cell(&self) -> usize {
+        self.evaluated_at_cell
+    }
+
     /// The best bound so far (`−∞` before the first evaluation).
     pub fn best(&self) -> LowerBound {
         self.best.clone()

@@ -24,8 +24,14 @@ pub const BAND_STEPS: f64 = 16.0;
 pub const BAND_MIN: f64 = 0.002;
 /// Most refinement passes.
 pub const MAX_REFINEMENTS: usize = 5;
+/// A refinement pass, or a halving of the bound's cells, is followed by
+/// another only when it closed at least this share of what was left of the
+/// bracket beyond the tolerance: where the bound's relaxation holds the
+/// bracket open (a small battery riding its window, say) the grid cannot
+/// close it, and each next step costs more than the last.
+pub const WORTHWHILE: f64 = 0.1;
 /// Most prices the bound's search evaluates for a solve without a tolerance.
-pub const UNREFINED_PRICES: usize = 4;
+pub const UNREFINED_PRICES: usize = 2;
 
 /// How tight a certified solve's bracket must be: within `pct` % of the lower
 /// bound, or within `g` grams (for trips where the optimum burns little).
@@ -38,7 +44,8 @@ pub struct Tolerance {
 }
 
 impl Tolerance {
-    /// The tolerance `emsbench run` certifies every case to: 0.3 % or 2 g.
+    /// The tolerance the issue set for a run: 0.3 % or 2 g (`emsbench run
+    /// --tolerance 0.3 --tolerance-g 2`; its floor is a study's default).
     pub const RUN: Tolerance = Tolerance { pct: 0.3, g: 2.0 };
 
     /// The bracket allowed above lower bound `l` \[g\].
@@ -96,7 +103,7 @@ impl DpSolution {
     /// Fuel of the path minus the lower bound \[g\] (≥ 0 when the bound holds).
     pub fn bracket_g(&self) -> Option<f64> {
         let l = self.certificate.as_ref()?.lower_bound_g()?;
-        (self.status == DpStatus::Optimal).then(|| self.fuel_g - l)
+        (self.status == DpStatus::Optimal).then_some(self.fuel_g - l)
     }
 
     /// [`DpSolution::bracket_g`] in % of the lower bound; `None` where the bound
@@ -121,7 +128,7 @@ impl DpSolution {
 
 /// Why a certified solve stopped short of its tolerance because of memory.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("the DP's bracket is {bracket_g:.2} g ({bracket_pct:.2} %) above its lower bound after {refinements} refinement(s), beyond the tolerance of {allowed_g:.2} g, and the next refinement would not fit: {memory}; give more memory (--max-memory) or a looser --tolerance")]
+#[error("the DP's bracket is {bracket_g:.2} g ({bracket_pct:.2} %) above its lower bound after {refinements} refinement(s), beyond the tolerance of {allowed_g:.2} g, and the next refinement would not fit: {memory}")]
 pub struct ToleranceUnreachable {
     /// The bracket reached \[g\].
     pub bracket_g: f64,
@@ -219,11 +226,10 @@ pub fn solve_certified(
     let (mut refining, mut searching) = (tolerance.is_some(), true);
     let mut turn_refine = true;
     let mut stalls = 0;
-    loop {
-        let l = match bound_of(&search) {
-            Ok(b) => b.lower_bound_g,
-            Err(_) => break,
-        };
+    // The bound when its cells were last halved.
+    let mut cell_level_start: Option<f64> = None;
+    while let Ok(b) = bound_of(&search) {
+        let l = b.lower_bound_g;
         match tolerance {
             Some(t) if best.fuel_g - l <= t.allowed_g(l) => break,
             // Without a tolerance the bracket is reported, not refined: the
@@ -274,9 +280,15 @@ pub fn solve_certified(
             refinements += 1;
             step = fine_step;
             if sol.status == DpStatus::Optimal && sol.fuel_g < best.fuel_g {
+                let gain = best.fuel_g - sol.fuel_g;
                 best = sol;
                 band_half_width = Some(half);
                 stalls = 0;
+                // A pass that closes less than `WORTHWHILE` of what is left:
+                // the grid is not what holds the bracket open (the bound's
+                // relaxation is), and the next pass costs 4× as much.
+                let left = best.fuel_g - l - tolerance.map_or(0.0, |t| t.allowed_g(l));
+                refining = gain >= WORTHWHILE * left;
             } else {
                 // Two finer bands in a row that find no better path: the grid
                 // is not what is left of the bracket.
@@ -284,10 +296,32 @@ pub fn solve_certified(
                 refining = stalls < 2;
             }
         } else if searching {
+            let before = bound_of(&search).map_or(l, |b| b.lower_bound_g);
             searching = improve(&mut search);
+            if let (Some(t), Ok(b)) = (tolerance, bound_of(&search)) {
+                // A price that closes less than `WORTHWHILE` of what is left,
+                // after the first few on these cells: the search has found
+                // what this grid gives.
+                let left = best.fuel_g - b.lower_bound_g - t.allowed_g(b.lower_bound_g);
+                let at_cell = match &search {
+                    Ok(Some(s)) => s.evaluated_at_cell(),
+                    _ => 0,
+                };
+                if at_cell >= 3 && b.lower_bound_g - before < WORTHWHILE * left {
+                    searching = false;
+                }
+            }
             if !searching && tolerance.is_some() {
-                // The price is found on this grid: the bound's cells halved.
-                searching = refine_cell(&mut search);
+                // The price is found on this grid: the bound's cells halved,
+                // unless the last halving closed less than `WORTHWHILE` of
+                // what is left (each costs twice the one before).
+                let now = bound_of(&search).map_or(l, |b| b.lower_bound_g);
+                let left = best.fuel_g - now - tolerance.map_or(0.0, |t| t.allowed_g(now));
+                let gain = cell_level_start.map_or(f64::INFINITY, |start| now - start);
+                if gain >= WORTHWHILE * left {
+                    cell_level_start = Some(now);
+                    searching = refine_cell(&mut search);
+                }
             }
         }
         turn_refine = !turn_refine;
