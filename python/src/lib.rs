@@ -688,6 +688,8 @@ fn run(
         }),
         settings: settings_of(settings)?,
         soc_step,
+        // As `emsbench run` without --tolerance: each DP's bracket reported.
+        tolerance: None,
         max_memory_bytes: emsbench::limits::DEFAULT_MAX_MEMORY_BYTES,
         experiments,
         trajectories: trajectories
