@@ -56,7 +56,7 @@ fn simd_build_gives_the_same_bits() {
     let b = solve_dp(
         &p,
         &DpSettings {
-            simd: false,
+            kernel: Some(emsbench::solver::dp::Kernel::Portable),
             ..settings(0.002)
         },
         &|_| {},

@@ -48,6 +48,9 @@ pub enum Command {
 
 /// Runs one command.
 pub fn exec(command: Command) -> anyhow::Result<()> {
+    // A forced DP kernel (`EMSBENCH_SIMD`) that is none, or one this CPU lacks,
+    // is refused before any work, whatever the command.
+    emsbench::solver::dp::Kernel::from_env()?;
     match command {
         Command::Run(a) => run::exec(&a),
         Command::Cycles(a) => cycles::exec(&a),

@@ -78,8 +78,9 @@ pub struct DpReport {
     pub bound_price_g_per_j: Option<f64>,
     /// Wall time of the bound \[s\].
     pub bound_s: Option<f64>,
-    /// Whether the AVX-512 kernel ran.
-    pub simd: bool,
+    /// The DP kernel that ran (`portable`, `avx2`, `avx512`, `neon`; see
+    /// [`crate::solver::dp::Kernel`]): every one gives the same bits.
+    pub simd: &'static str,
     /// SoC grid points.
     pub soc_points: usize,
     /// Engine states carried (1 or 2).
@@ -183,7 +184,7 @@ impl DpReport {
             bound_s: cert
                 .and_then(|c| c.lower_bound.as_ref().ok())
                 .map(|b| b.seconds),
-            simd: sol.simd,
+            simd: sol.kernel.name(),
             soc_points: sol.soc_points,
             engine_states: sol.engine_states,
             evaluations: sol.evaluations,

@@ -9,7 +9,8 @@ use rayon::prelude::*;
 
 use super::super::problem::Problem;
 use super::grid::{boundary_step, non_increasing, Boundary, Grid, Outside, Row};
-use super::kernel::{fill_padded, Avx512, Padded, Stage};
+use super::kernel::{fill_padded, Padded, Stage};
+use super::simd::{Kernel, Token};
 use super::{DpSettings, CHUNK};
 
 /// What the backward pass leaves for the forward pass.
@@ -28,8 +29,8 @@ pub(super) struct Backward {
     pub(super) boundaries: Vec<Option<Boundary>>,
     /// Stages where the pruning rule held.
     pub(super) pruned_stages: usize,
-    /// Whether the AVX-512 kernel ran.
-    pub(super) simd: bool,
+    /// The kernel that ran.
+    pub(super) kernel: Kernel,
     /// Steps × grid points × states × candidates.
     pub(super) evaluations: u64,
     /// Wall time \[s\].
@@ -134,6 +135,7 @@ fn reached(p: &Problem, g: &Grid, stored: &[(usize, usize)]) -> Vec<(usize, usiz
 pub(super) fn backward(
     p: &Problem,
     settings: &DpSettings,
+    token: Token,
     band: Option<(&Band, &Backward)>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Backward {
@@ -209,11 +211,8 @@ pub(super) fn backward(
     let mut written_jn = (0, m - 1);
     let mut pruned_stages = 0usize;
     let weighted = !settings.battery.is_zero();
-    let simd = if settings.simd && !weighted {
-        Avx512::detect()
-    } else {
-        None
-    };
+    // The weighted objective runs on the same kernel as fuel alone.
+    let token = token.for_grid(m);
     // This stage's candidates and the next one's: the next stage is padded while
     // this one is solved.
     let mut padded = [Padded::default(), Padded::default()];
@@ -269,14 +268,14 @@ pub(super) fn backward(
                         .enumerate()
                         .with_max_len(1)
                         .for_each(|(ci, (o_off, o_on))| {
-                            stage.run(simd, lo + ci * CHUNK, o_off, Some(o_on));
+                            stage.run(token, lo + ci * CHUNK, o_off, Some(o_on));
                         });
                 } else {
                     jc_off[lo..=hi]
                         .par_chunks_mut(CHUNK)
                         .enumerate()
                         .with_max_len(1)
-                        .for_each(|(ci, o)| stage.run(simd, lo + ci * CHUNK, o, None));
+                        .for_each(|(ci, o)| stage.run(token, lo + ci * CHUNK, o, None));
                 }
             },
             || {
@@ -341,7 +340,7 @@ pub(super) fn backward(
         rows,
         boundaries,
         pruned_stages,
-        simd: simd.is_some(),
+        kernel: token.kernel(),
         evaluations,
         backward_s: t0.elapsed().as_secs_f64(),
         start_fuel,

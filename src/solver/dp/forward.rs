@@ -34,7 +34,7 @@ pub(super) fn forward(
         forward_s: 0.0,
         state_bytes: std::mem::size_of::<f32>(),
         pruned_stages: b.pruned_stages,
-        simd: b.simd,
+        kernel: b.kernel,
         cost_to_go_g,
         path: Vec::with_capacity(n),
         soc: vec![p.soc.init],

@@ -1,12 +1,71 @@
 //! The backward pass's inner loop: a step's candidates padded to whole vectors,
-//! the battery transition and the lookups of the cost-to-go, in a portable build
-//! and an AVX-512 build that gives the same bits. The AVX-512 path is reached
-//! only through an [`Avx512`] token, which run-time feature detection alone can
-//! create.
+//! the battery transition and the lookups of the cost-to-go, in the portable
+//! build (the reference) and the vector kernels of [`super::simd`], which give
+//! the same bits. A vector kernel is reached only through its token
+//! ([`Token`]), which run-time feature detection alone can create.
 
 use super::super::problem::{Problem, SolverStep};
 use super::grid::{min, Grid};
+use super::simd::{self, Simd, Token};
 use super::{BATCH, CHUNK};
+use crate::vehicle::BatteryWeights;
+
+/// The vector build a fill runs with: [`Scalar`] (the portable loop alone) or
+/// a vector kernel's token.
+pub(super) trait Lanes: Copy {
+    /// The vector part of [`Run::best`]: the least cost over the whole vectors
+    /// of the run and how many candidates that covered (0 for [`Scalar`]).
+    #[allow(clippy::too_many_arguments)]
+    fn block(
+        self,
+        p: &Problem,
+        g: &Grid,
+        j: usize,
+        kappa: f64,
+        run: &Run,
+        jn: &[f64],
+        node: Option<(f64, f64)>,
+        battery: Option<(BatteryWeights, f64)>,
+    ) -> (f64, usize);
+}
+
+/// No vector kernel: the portable loop does every candidate.
+#[derive(Clone, Copy)]
+pub(super) struct Scalar;
+
+impl Lanes for Scalar {
+    #[inline(always)]
+    fn block(
+        self,
+        _: &Problem,
+        _: &Grid,
+        _: usize,
+        _: f64,
+        _: &Run,
+        _: &[f64],
+        _: Option<(f64, f64)>,
+        _: Option<(BatteryWeights, f64)>,
+    ) -> (f64, usize) {
+        (f64::INFINITY, 0)
+    }
+}
+
+impl<S: Simd> Lanes for S {
+    #[inline(always)]
+    fn block(
+        self,
+        p: &Problem,
+        g: &Grid,
+        j: usize,
+        kappa: f64,
+        run: &Run,
+        jn: &[f64],
+        node: Option<(f64, f64)>,
+        battery: Option<(BatteryWeights, f64)>,
+    ) -> (f64, usize) {
+        simd::block(self, p, g, j, kappa, run, jn, node, battery)
+    }
+}
 
 /// Per-task buffers of the inner loop (allocated once per task, not per call).
 pub(super) struct Scratch {
@@ -82,24 +141,20 @@ impl Run<'_> {
     /// the loop is straight-line with predictable branches.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn best<const SIMD: bool>(
+    pub(super) fn best<L: Lanes>(
         &self,
+        lanes: L,
         p: &Problem,
         g: &Grid,
         j: usize,
         kappa: f64,
         jn: &[f64],
         node: Option<(f64, f64)>,
-        battery: Option<(crate::vehicle::BatteryWeights, f64)>,
+        battery: Option<(BatteryWeights, f64)>,
         scratch: &mut Scratch,
     ) -> f64 {
         let (s, voc, r_chg, r_dis) = (g.soc[j], g.voc[j], g.r_chg[j], g.r_dis[j]);
-        // (A weighted stage never gets the SIMD token: see `backward`.)
-        let (mut best, done) = if SIMD && battery.is_none() {
-            block_simd(p, g, j, kappa, self, jn, node)
-        } else {
-            (f64::INFINITY, 0)
-        };
+        let (mut best, done) = lanes.block(p, g, j, kappa, self, jn, node, battery);
         let Scratch {
             next,
             extra,
@@ -108,10 +163,10 @@ impl Run<'_> {
             cost,
         } = scratch;
         let (lo_j, hi_j) = (&jn[..jn.len() - 1], &jn[1..]);
-        // The portable loop (and any remainder of the vector kernel; the padded
-        // blocks leave none): two passes per batch, the battery transition for a batch of candidates (straight-
-        // line arithmetic, the resistance chosen by the power's sign), then the
-        // interpolation lookups.
+        // The portable loop (and any remainder of a vector kernel; the padded
+        // blocks leave none): two passes per batch, the battery transition for
+        // a batch of candidates (straight-line arithmetic, the resistance
+        // chosen by the power's sign), then the interpolation lookups.
         let (power_w, fuel_g) = (&self.power_w[done..], &self.fuel_g[done..]);
         for (pw, fuel) in power_w.chunks(BATCH).zip(fuel_g.chunks(BATCH)) {
             let n = pw.len();
@@ -227,141 +282,6 @@ pub(super) fn lookups(
     }
 }
 
-/// The whole of [`Run::best`] for whole vectors of eight candidates with AVX-512:
-/// the battery transition, the lookups and the minimum in registers. Returns the
-/// least cost and how many candidates it did (a multiple of 8; the portable loop
-/// does the rest). Every operation is the portable one lane-wise, in the same
-/// order (no fused multiply-add; truncating conversion; `x ≥ −c` for `−x ≤ c`,
-/// the same for every non-NaN `x`), and the minimum of NaN-free values does not
-/// depend on their order, so the result is the same bits (tested).
-#[inline(always)]
-pub(super) fn block_simd(
-    p: &Problem,
-    g: &Grid,
-    j: usize,
-    kappa: f64,
-    run: &Run,
-    jn: &[f64],
-    node: Option<(f64, f64)>,
-) -> (f64, usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        // SAFETY: called only with SIMD = true, i.e. from `Stage::fill_avx512`,
-        // which runs only when `simd_available()` found AVX-512F/DQ on this CPU.
-        debug_assert!(simd_available());
-        #[allow(unsafe_code)]
-        unsafe {
-            block_avx512(p, g, j, kappa, run, jn, node)
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let _ = (p, g, j, kappa, run, jn, node);
-        (f64::INFINITY, 0)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-#[allow(unsafe_code)]
-pub(super) unsafe fn block_avx512(
-    p: &Problem,
-    g: &Grid,
-    j: usize,
-    kappa: f64,
-    run: &Run,
-    jn: &[f64],
-    node: Option<(f64, f64)>,
-) -> (f64, usize) {
-    use std::arch::x86_64::*;
-    let b = &p.battery;
-    let n = run.power_w.len().min(run.fuel_g.len());
-    let last = jn.len() - 2;
-    let (lo, hi) = (&jn[..=last], &jn[1..]);
-    let set = |v: f64| _mm512_set1_pd(v);
-    let voc_v = g.voc[j];
-    let (soc, voc, vv) = (set(g.soc[j]), set(voc_v), set(voc_v * voc_v));
-    let (r_chg, r_dis, k) = (set(g.r_chg[j]), set(g.r_dis[j]), set(kappa));
-    let (i_dis, i_chg) = (set(b.current_max_discharge_a), set(-b.current_max_charge_a));
-    let (s_min, s_max) = (set(b.soc_min), set(b.soc_max));
-    let (vmin, vinv) = (set(g.min), set(g.inv_step));
-    let (zero, one, two, four, inf) = (
-        _mm512_setzero_pd(),
-        set(1.0),
-        set(2.0),
-        set(4.0),
-        set(f64::INFINITY),
-    );
-    let vlast = _mm512_set1_epi64(last as i64);
-    let mut least = inf;
-    let mut edge_best = f64::INFINITY;
-    let mut l = 0;
-    while l + 8 <= n {
-        // SAFETY: l + 8 ≤ n bounds the loads; the gather indices are clamped to
-        // `last`, inside both `lo` and `hi`.
-        let (pw, f) = unsafe {
-            (
-                _mm512_loadu_pd(run.power_w.as_ptr().add(l)),
-                _mm512_loadu_pd(run.fuel_g.as_ptr().add(l)),
-            )
-        };
-        // The battery transition (`Battery::transition_unchecked`).
-        let charging = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(pw, zero);
-        let r = _mm512_mask_blend_pd(charging, r_dis, r_chg);
-        let disc = _mm512_sub_pd(vv, _mm512_mul_pd(_mm512_mul_pd(four, r), pw));
-        let root = _mm512_sqrt_pd(_mm512_max_pd(disc, zero));
-        let i = _mm512_div_pd(_mm512_mul_pd(two, pw), _mm512_add_pd(voc, root));
-        let s1 = _mm512_sub_pd(soc, _mm512_mul_pd(i, k));
-        let ok = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(disc, zero)
-            & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(i, i_dis)
-            & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(i, i_chg)
-            & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(s1, s_min)
-            & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(s1, s_max);
-        // The lookups (`lookups`).
-        let x = _mm512_mul_pd(_mm512_sub_pd(s1, vmin), vinv);
-        let cell = _mm512_min_epu64(_mm512_cvttpd_epu64(_mm512_max_pd(x, zero)), vlast);
-        let w = _mm512_min_pd(
-            _mm512_max_pd(_mm512_sub_pd(x, _mm512_cvtepu64_pd(cell)), zero),
-            one,
-        );
-        let (a, bb) = unsafe {
-            (
-                _mm512_i64gather_pd::<8>(cell, lo.as_ptr()),
-                _mm512_i64gather_pd::<8>(cell, hi.as_ptr()),
-            )
-        };
-        let finite =
-            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, inf) & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(bb, inf);
-        let (a0, b0) = (
-            _mm512_maskz_mov_pd(finite, a),
-            _mm512_maskz_mov_pd(finite, bb),
-        );
-        let v = _mm512_add_pd(a0, _mm512_mul_pd(w, _mm512_sub_pd(b0, a0)));
-        least = _mm512_min_pd(
-            least,
-            _mm512_mask_blend_pd(ok & finite, inf, _mm512_add_pd(f, v)),
-        );
-        let edges = ok & !finite;
-        if edges != 0 {
-            // A cell with an infinite end: settled by `interp_edge` (rare).
-            let mut next = [0.0; 8];
-            // SAFETY: `next` holds eight f64.
-            unsafe { _mm512_storeu_pd(next.as_mut_ptr(), s1) };
-            for (t, &s1) in next.iter().enumerate() {
-                if (edges >> t) & 1 == 1 {
-                    let cost = run.fuel_g[l + t] + g.interp(jn, s1, node);
-                    if cost < edge_best {
-                        edge_best = cost;
-                    }
-                }
-            }
-        }
-        l += 8;
-    }
-    let best = _mm512_reduce_min_pd(least);
-    (if edge_best < best { edge_best } else { best }, l)
-}
-
 /// One backward stage's inputs, shared by the tasks that fill its grid points.
 pub(super) struct Stage<'a> {
     pub(super) p: &'a Problem,
@@ -374,7 +294,7 @@ pub(super) struct Stage<'a> {
     pub(super) nodes: [Option<(f64, f64)>; 2],
     pub(super) start_fuel: f64,
     /// The battery weights and the step length, for a weighted objective.
-    pub(super) battery: Option<(crate::vehicle::BatteryWeights, f64)>,
+    pub(super) battery: Option<(BatteryWeights, f64)>,
     /// The highest SoC the next stage stores (the window's top, or a band's).
     pub(super) top: f64,
 }
@@ -383,8 +303,9 @@ impl Stage<'_> {
     /// Least cost of engine block `b` from grid point `j`, over its Pareto
     /// candidates when `pareto` (see [`Run::low_side_free`]).
     #[inline(always)]
-    pub(super) fn block<const SIMD: bool>(
+    pub(super) fn block<L: Lanes>(
         &self,
+        lanes: L,
         b: usize,
         j: usize,
         pareto: bool,
@@ -395,7 +316,8 @@ impl Stage<'_> {
         } else {
             &self.full[b]
         };
-        run.best::<SIMD>(
+        run.best(
+            lanes,
             self.p,
             self.g,
             j,
@@ -410,8 +332,9 @@ impl Stage<'_> {
     /// `J_k` at grid points `j0..j0 + off.len()`, engine off (and on, with two
     /// states).
     #[inline(always)]
-    pub(super) fn fill<const SIMD: bool>(
+    pub(super) fn fill<L: Lanes>(
         &self,
+        lanes: L,
         j0: usize,
         off: &mut [f64],
         on: Option<&mut [f64]>,
@@ -432,8 +355,8 @@ impl Stage<'_> {
             Some(on) => {
                 for (l, (a, b)) in off.iter_mut().zip(on.iter_mut()).enumerate() {
                     let (c_off, c_on) = (
-                        self.block::<SIMD>(0, j0 + l, pareto[0][l], scratch),
-                        self.block::<SIMD>(1, j0 + l, pareto[1][l], scratch),
+                        self.block(lanes, 0, j0 + l, pareto[0][l], scratch),
+                        self.block(lanes, 1, j0 + l, pareto[1][l], scratch),
                     );
                     *a = min(c_on + self.start_fuel, c_off);
                     *b = min(c_on, c_off);
@@ -442,76 +365,49 @@ impl Stage<'_> {
             None => {
                 for (l, a) in off.iter_mut().enumerate() {
                     *a = min(
-                        self.block::<SIMD>(0, j0 + l, pareto[0][l], scratch),
-                        self.block::<SIMD>(1, j0 + l, pareto[1][l], scratch),
+                        self.block(lanes, 0, j0 + l, pareto[0][l], scratch),
+                        self.block(lanes, 1, j0 + l, pareto[1][l], scratch),
                     );
                 }
             }
         }
     }
 
-    /// The fill compiled for AVX-512, with [`block_avx512`] as the inner loop
-    /// (the same operations lane for lane as the portable build, so the same
-    /// bits).
+    /// The fill compiled for AVX2 + FMA, with the AVX2 kernel as the inner loop.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-    pub(super) fn fill_avx512(&self, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
-        self.fill::<true>(j0, off, on)
+    #[target_feature(enable = "avx,avx2,fma")]
+    fn fill_avx2(&self, t: simd::Avx2, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        self.fill(t, j0, off, on)
+    }
+
+    /// The fill compiled for AVX-512, with the AVX-512 kernel as the inner loop.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx,avx2,fma")]
+    fn fill_avx512(&self, t: simd::Avx512, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        self.fill(t, j0, off, on)
+    }
+
+    /// The fill compiled for NEON, with the NEON kernel as the inner loop.
+    #[cfg(target_arch = "aarch64")]
+    #[target_feature(enable = "neon")]
+    fn fill_neon(&self, t: simd::Neon, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        self.fill(t, j0, off, on)
     }
 
     /// Fills grid points `j0..` of both engine states (`on` with the engine
-    /// state), with the AVX-512 build when given the token.
-    pub(super) fn run(
-        &self,
-        simd: Option<Avx512>,
-        j0: usize,
-        off: &mut [f64],
-        on: Option<&mut [f64]>,
-    ) {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(Avx512(())) = simd {
-            // SAFETY: an `Avx512` exists only when `Avx512::detect` found every
-            // feature `fill_avx512` is compiled for on this CPU.
-            #[allow(unsafe_code)]
-            unsafe {
-                self.fill_avx512(j0, off, on)
-            };
-            return;
+    /// state) with the kernel of `token`.
+    pub(super) fn run(&self, token: Token, j0: usize, off: &mut [f64], on: Option<&mut [f64]>) {
+        // SAFETY (each `unsafe` below): the token exists only when run-time
+        // detection found on this CPU every feature the fill is compiled for.
+        #[allow(unsafe_code)]
+        match token {
+            Token::Portable => self.fill(Scalar, j0, off, on),
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx2(t) => unsafe { self.fill_avx2(t, j0, off, on) },
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx512(t) => unsafe { self.fill_avx512(t, j0, off, on) },
+            #[cfg(target_arch = "aarch64")]
+            Token::Neon(t) => unsafe { self.fill_neon(t, j0, off, on) },
         }
-        let _ = simd;
-        self.fill::<false>(j0, off, on)
-    }
-}
-
-/// Proof that this CPU runs [`Stage::fill_avx512`]: only [`Avx512::detect`]
-/// makes one, so the AVX-512 path cannot be reached on a CPU without it.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct Avx512(());
-
-impl Avx512 {
-    /// The token, when run-time detection finds every feature the kernel needs.
-    pub(super) fn detect() -> Option<Self> {
-        simd_available().then_some(Avx512(()))
-    }
-}
-
-/// Whether this CPU has every feature [`Stage::fill_avx512`] is compiled for.
-fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("avx512bw")
-            && std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-            && std::arch::is_x86_feature_detected!("bmi1")
-            && std::arch::is_x86_feature_detected!("bmi2")
-            && std::arch::is_x86_feature_detected!("lzcnt")
-            && std::arch::is_x86_feature_detected!("popcnt")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }

@@ -39,6 +39,7 @@ mod certify;
 mod forward;
 mod grid;
 mod kernel;
+mod simd;
 
 use backward::Band;
 pub use bound::{lower_bound, BoundSearch, LowerBound, Unavailable};
@@ -47,6 +48,7 @@ pub use certify::{
     BAND_STEPS, MAX_REFINEMENTS, REFINE_FACTOR,
 };
 pub use forward::PathMetrics;
+pub use simd::{Kernel, KernelError, ENV as KERNEL_ENV};
 
 use super::problem::Problem;
 
@@ -72,8 +74,10 @@ pub struct DpSettings {
     /// cost-to-go never rises with SoC, a candidate with more battery power and
     /// no less fuel than another cannot be strictly better (checked per stage).
     pub prune: bool,
-    /// Use the AVX-512 build of the inner loop where the CPU has it (same bits).
-    pub simd: bool,
+    /// The build of the inner loop ([`Kernel`]; all give the same bits).
+    /// `None`: the one `EMSBENCH_SIMD` names, else the best this CPU has. A
+    /// kernel this CPU lacks is an error ([`DpError::Kernel`]).
+    pub kernel: Option<Kernel>,
     /// Largest allocation the solve may make \[bytes\]; a larger one is refused
     /// before it is made ([`memory_estimate`]).
     pub max_memory_bytes: u64,
@@ -82,8 +86,8 @@ pub struct DpSettings {
     pub keep_cost_to_go: bool,
     /// Battery terms of a weighted objective (zero: least fuel, the problem of
     /// the benchmark). With weights the stage cost is fuel + the weights' price
-    /// of the step's loss and throughput at each grid point; the pruning rule and
-    /// the AVX-512 kernel (both for fuel alone) are then not used.
+    /// of the step's loss and throughput at each grid point (on the same vector
+    /// kernel); the pruning rule (exact for fuel alone) is then not used.
     pub battery: crate::vehicle::BatteryWeights,
     /// Report a proven lower bound beside the path's fuel (the solution's
     /// [`Certificate`]; [`solve_certified`]). Off for the solver's internal
@@ -104,6 +108,10 @@ pub enum DpError {
     /// The cost-to-go history would not fit.
     #[error(transparent)]
     Memory(#[from] crate::limits::MemoryError),
+    /// The kernel asked for (`EMSBENCH_SIMD`, [`DpSettings::kernel`]) is not
+    /// one, or this CPU lacks it.
+    #[error(transparent)]
+    Kernel(#[from] KernelError),
 }
 
 /// Bytes of the cost-to-go history (f32 per stage, state and grid point) and the
@@ -150,7 +158,7 @@ impl Default for DpSettings {
             soc_step: 0.001,
             engine_state: true,
             prune: true,
-            simd: true,
+            kernel: None,
             max_memory_bytes: crate::limits::DEFAULT_MAX_MEMORY_BYTES,
             keep_cost_to_go: false,
             battery: crate::vehicle::BatteryWeights::default(),
@@ -197,8 +205,8 @@ pub struct DpSolution {
     pub state_bytes: usize,
     /// Stages where the pruning rule held and was used.
     pub pruned_stages: usize,
-    /// Whether the AVX-512 kernel ran (else the portable loop; the same bits).
-    pub simd: bool,
+    /// The kernel that ran the backward pass (every kernel gives the same bits).
+    pub kernel: Kernel,
     /// Cost-to-go at the initial state \[g\] (grid estimate; the forward fuel is the
     /// reported one).
     pub cost_to_go_g: f64,
@@ -259,12 +267,13 @@ fn solve_keeping(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<(DpSolution, backward::Backward), DpError> {
     check(p, settings)?;
+    let token = Kernel::select(settings.kernel)?;
     // On a worker thread of the pool: each stage's parallel loop then forks and
     // joins among the workers. Called from outside the pool (the command line's
     // main thread), every stage would otherwise hand its work to the pool and
     // block until woken, two thread wake-ups per stage.
     Ok(rayon::scope(|_| {
-        let b = backward::backward(p, settings, None, progress);
+        let b = backward::backward(p, settings, token, None, progress);
         let sol = forward::forward(p, settings, &b, None);
         (sol, b)
     }))
@@ -292,6 +301,7 @@ fn solve_in_band(
     coarse: &backward::Backward,
 ) -> Result<DpSolution, DpError> {
     crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
+    let token = Kernel::select(settings.kernel)?;
     // Each stage's band widened to whole chunks (at most one more on each side).
     let points: f64 = band
         .lo
@@ -316,7 +326,7 @@ fn solve_in_band(
         "use a looser --tolerance or a coarser --soc-step",
     )?;
     Ok(rayon::scope(|_| {
-        let b = backward::backward(p, settings, Some((band, coarse)), &|_| {});
+        let b = backward::backward(p, settings, token, Some((band, coarse)), &|_| {});
         forward::forward(p, settings, &b, Some(coarse))
     }))
 }
@@ -326,5 +336,6 @@ fn solve_in_band(
 pub fn check(p: &Problem, settings: &DpSettings) -> Result<(), DpError> {
     crate::limits::check_soc_step("the SoC step", settings.soc_step, p.soc.min, p.soc.max)?;
     check_memory_for(&p.cycle, p.steps.len(), p.soc.max - p.soc.min, settings)?;
+    Kernel::select(settings.kernel)?;
     Ok(())
 }
