@@ -219,6 +219,7 @@ impl Token {
     /// indices hold fewer than 2³¹ points (a grid beyond that, far past any
     /// memory limit, runs the portable loop, and reports it).
     pub(super) fn for_grid(self, m: usize) -> Token {
+        let _ = m; // (read on x86-64 only)
         match self {
             #[cfg(target_arch = "x86_64")]
             Token::Avx2(_) if m > i32::MAX as usize => Token::Portable,
