@@ -187,29 +187,11 @@ pub fn solve_certified(
         BoundSearch::new(p, settings, price_guess(p, &best)).map(Some)
     };
     // Each step of the search may still find the bound unproven.
-    let improve = |search: &mut Result<Option<BoundSearch>, Unavailable>| -> bool {
-        match search {
-            Ok(Some(s)) => match s.improve() {
-                Ok(more) => more,
-                Err(e) => {
-                    *search = Err(e);
-                    false
-                }
-            },
-            _ => false,
-        }
+    let improve = |search: &mut Result<Option<BoundSearch>, Unavailable>| {
+        advance(search, BoundSearch::improve)
     };
-    let refine_cell = |search: &mut Result<Option<BoundSearch>, Unavailable>| -> bool {
-        match search {
-            Ok(Some(s)) => match s.refine_cell() {
-                Ok(more) => more,
-                Err(e) => {
-                    *search = Err(e);
-                    false
-                }
-            },
-            _ => false,
-        }
+    let refine_cell = |search: &mut Result<Option<BoundSearch>, Unavailable>| {
+        advance(search, BoundSearch::refine_cell)
     };
     let bound_of = |search: &Result<Option<BoundSearch>, Unavailable>| match search {
         Ok(Some(s)) => Ok(s.best()),
@@ -339,6 +321,25 @@ pub fn solve_certified(
     }
     best.certificate = Some(cert);
     Ok(best)
+}
+
+/// One step of the bound's search (`step`: a price, or the cells halved):
+/// whether it can go on; a step that finds the bound unproven ends the search
+/// with the reason.
+fn advance<'a>(
+    search: &mut Result<Option<BoundSearch<'a>>, Unavailable>,
+    step: impl FnOnce(&mut BoundSearch<'a>) -> Result<bool, Unavailable>,
+) -> bool {
+    match search {
+        Ok(Some(s)) => match step(s) {
+            Ok(more) => more,
+            Err(e) => {
+                *search = Err(e);
+                false
+            }
+        },
+        _ => false,
+    }
 }
 
 /// The price of chemical energy the bound's search starts from \[g/J\]: the DP
