@@ -1,8 +1,13 @@
 //! DP benchmarks: one backward stage at several grid sizes, and the full DP of
 //! WLTC 3b at 0.1 %, each with 1 thread and with all; beside them the machine's
 //! ceiling (independent one-thread solves on every core at once) and the thread
-//! speed-up in interleaved rounds. Throughput is evaluations (SoC points × engine
+//! speed-up in interleaved rounds; the weighted objective against fuel alone on
+//! UDDS, and trip2 (all threads). Throughput is evaluations (SoC points × engine
 //! states × candidates per stage) per second.
+//!
+//! The kernel is the best this CPU has; `EMSBENCH_SIMD=portable|avx2|avx512|neon`
+//! forces one (the kernel that ran is printed first), so each kernel is measured
+//! on the same machine: `EMSBENCH_SIMD=avx2 cargo bench --bench dp`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use emsbench::{
@@ -32,6 +37,14 @@ fn thread_counts() -> Vec<usize> {
 fn bench(c: &mut Criterion) {
     let model = Model::new(Vehicle::builtin());
     let wltc = cycle::builtin("wltc3b").expect("built in");
+    match emsbench::solver::dp::Kernel::from_env() {
+        Ok(k) => eprintln!(
+            "DP kernel: {} (EMSBENCH_SIMD {})",
+            k.unwrap_or_else(emsbench::solver::dp::Kernel::best),
+            if k.is_some() { "forces it" } else { "unset: the best this CPU has" }
+        ),
+        Err(e) => panic!("{e}"),
+    }
 
     // One backward stage: a one-step problem made of WLTC 3b's step with the most
     // candidates (an engine-on acceleration), at several grid sizes. The figure
@@ -100,6 +113,35 @@ fn bench(c: &mut Criterion) {
                 })
             },
         );
+    }
+    g.finish();
+
+    // The weighted objective (battery loss and throughput priced, on the same
+    // kernel; no pruning, which is exact for fuel alone) against fuel alone, on
+    // UDDS at 0.1 %; and trip2 (the longest trip of the default run).
+    let udds = cycle::builtin("udds").expect("built in");
+    let p_udds = Problem::build(&model, &udds, 0.001).expect("feasible");
+    let weighted = DpSettings {
+        battery: emsbench::vehicle::BatteryWeights {
+            loss_g_per_kj: 0.1,
+            wear_g_per_ah: 0.5,
+        },
+        ..DpSettings::default()
+    };
+    let trip2 = cycle::resolve("trip2").expect("built in");
+    let p_trip2 = Problem::build(&model, &trip2, 0.001).expect("feasible");
+    let mut g = c.benchmark_group("dp_objective");
+    g.sample_size(10);
+    for (name, p, s) in [
+        ("udds_0.1%", &p_udds, &settings),
+        ("udds_weighted_0.1%", &p_udds, &weighted),
+        ("trip2_0.1%", &p_trip2, &settings),
+    ] {
+        let evals = solve_dp(p, s, &|_| {}).unwrap().evaluations;
+        g.throughput(Throughput::Elements(evals));
+        g.bench_with_input(BenchmarkId::new(format!("threads{all}"), name), p, |b, p| {
+            b.iter(|| solve_dp(p, s, &|_| {}).unwrap().fuel_g)
+        });
     }
     g.finish();
 
