@@ -41,7 +41,11 @@ fn bench(c: &mut Criterion) {
         Ok(k) => eprintln!(
             "DP kernel: {} (EMSBENCH_SIMD {})",
             k.unwrap_or_else(emsbench::solver::dp::Kernel::best),
-            if k.is_some() { "forces it" } else { "unset: the best this CPU has" }
+            if k.is_some() {
+                "forces it"
+            } else {
+                "unset: the best this CPU has"
+            }
         ),
         Err(e) => panic!("{e}"),
     }
@@ -139,9 +143,11 @@ fn bench(c: &mut Criterion) {
     ] {
         let evals = solve_dp(p, s, &|_| {}).unwrap().evaluations;
         g.throughput(Throughput::Elements(evals));
-        g.bench_with_input(BenchmarkId::new(format!("threads{all}"), name), p, |b, p| {
-            b.iter(|| solve_dp(p, s, &|_| {}).unwrap().fuel_g)
-        });
+        g.bench_with_input(
+            BenchmarkId::new(format!("threads{all}"), name),
+            p,
+            |b, p| b.iter(|| solve_dp(p, s, &|_| {}).unwrap().fuel_g),
+        );
     }
     g.finish();
 

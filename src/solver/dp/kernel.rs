@@ -63,7 +63,17 @@ impl<S: Simd> Lanes for S {
         node: Option<(f64, f64)>,
         battery: Option<(BatteryWeights, f64)>,
     ) -> (f64, usize) {
-        simd::block(self, p, g, j, kappa, run, jn, node, battery)
+        simd::block(
+            self,
+            p,
+            g,
+            j,
+            kappa,
+            (run.power_w, run.fuel_g),
+            jn,
+            node,
+            battery,
+        )
     }
 }
 

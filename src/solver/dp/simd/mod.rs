@@ -32,7 +32,6 @@ pub(super) use neon::Neon;
 
 use super::super::problem::Problem;
 use super::grid::Grid;
-use super::kernel::Run;
 use crate::vehicle::BatteryWeights;
 
 /// The environment variable that forces a kernel (`portable`, `avx2`, `avx512`,
@@ -245,7 +244,7 @@ impl Token {
 /// their comparison masks. Implemented only by the detection tokens, whose
 /// existence proves the instructions run, so the methods are safe to call.
 /// Every method is `#[inline(always)]`: it is compiled into the caller's
-/// `#[target_feature]` function ([`Stage::run`](super::kernel::Stage::run)).
+/// `#[target_feature]` function (the fills of `kernel.rs`).
 pub(super) trait Simd: Copy {
     /// A vector of f64.
     type V: Copy;
@@ -293,8 +292,8 @@ pub(super) trait Simd: Copy {
     fn reduce_min(self, v: Self::V) -> f64;
 }
 
-/// The whole of [`Run::best`](super::kernel::Run::best) for whole vectors of
-/// `S::N` candidates: the battery transition, the weighted objective's battery
+/// The whole of the portable `Run::best` (`kernel.rs`) for whole vectors of
+/// `S::N` candidates of a run (`(power_w, fuel_g)`, padded): the battery transition, the weighted objective's battery
 /// price where there are weights, the lookups and the minimum in registers.
 /// Returns the least cost and how many candidates it did (all of a padded run;
 /// the portable loop does any rest). Each step is the portable loop's, lane by
@@ -307,7 +306,7 @@ pub(super) fn block<S: Simd>(
     g: &Grid,
     j: usize,
     kappa: f64,
-    run: &Run,
+    run: (&[f64], &[f64]),
     jn: &[f64],
     node: Option<(f64, f64)>,
     battery: Option<(BatteryWeights, f64)>,
@@ -338,13 +337,13 @@ fn block_of<S: Simd, const W: bool>(
     g: &Grid,
     j: usize,
     kappa: f64,
-    run: &Run,
+    (power_w, fuel_g): (&[f64], &[f64]),
     jn: &[f64],
     node: Option<(f64, f64)>,
     (loss, wear, dt): (f64, f64, f64),
 ) -> (f64, usize) {
     let b = &p.battery;
-    let n = run.power_w.len().min(run.fuel_g.len());
+    let n = power_w.len().min(fuel_g.len());
     let last = jn.len() - 2;
     let (lo, hi) = (&jn[..=last], &jn[1..]);
     let voc_v = g.voc[j];
@@ -360,7 +359,7 @@ fn block_of<S: Simd, const W: bool>(
     let mut edge_best = f64::INFINITY;
     let mut l = 0;
     while l + S::N <= n {
-        let (pw, f) = (s.load(run.power_w, l), s.load(run.fuel_g, l));
+        let (pw, f) = (s.load(power_w, l), s.load(fuel_g, l));
         // The battery transition (`Battery::transition_unchecked`): the
         // resistance by the power's sign, `disc = Voc² − 4·R·P`, `i = 2P/(Voc +
         // √max(disc, 0))`; `−i ≤ I_chg` is tested as `i ≥ −I_chg` (the same for
@@ -412,7 +411,7 @@ fn block_of<S: Simd, const W: bool>(
             }
             for (t, &s1) in next[..S::N].iter().enumerate() {
                 if (edges >> t) & 1 == 1 {
-                    let mut cost = run.fuel_g[l + t] + g.interp(jn, s1, node);
+                    let mut cost = fuel_g[l + t] + g.interp(jn, s1, node);
                     if W {
                         cost += ex[t];
                     }
