@@ -6,6 +6,8 @@
 
 use super::super::problem::{Problem, SolverStep};
 use super::grid::{min, Grid};
+#[cfg(test)]
+use super::simd::Kernel;
 use super::simd::{self, Simd, Token};
 use super::{BATCH, CHUNK};
 use crate::vehicle::BatteryWeights;
@@ -419,5 +421,86 @@ impl Stage<'_> {
             #[cfg(target_arch = "aarch64")]
             Token::Neon(t) => unsafe { self.fill_neon(t, j0, off, on) },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every kernel this CPU has against the portable loop on the f64 result
+    //! of each grid point (the solver's tests compare what it stores, in f32,
+    //! which would hide a last-bit difference of the f64 recursion).
+    use super::*;
+    use crate::cycle;
+    use crate::model::Model;
+    use crate::vehicle::Vehicle;
+
+    #[test]
+    fn every_kernel_gives_the_portable_f64_bits_per_grid_point() {
+        let model = Model::new(Vehicle::builtin());
+        let c = cycle::builtin("us06").unwrap();
+        let step = 0.004;
+        let p = Problem::build(&model, &c, step).unwrap();
+        let g = Grid::new(&p, step);
+        // A cost-to-go that falls with SoC, +∞ below a third of the grid (edge
+        // cells, the boundary node) and with an uneven last bit everywhere.
+        let jn: Vec<f64> = (0..g.m)
+            .map(|i| {
+                if i < g.m / 3 {
+                    f64::INFINITY
+                } else {
+                    900.0 - 0.731 * i as f64 + (i as f64 * 0.37).sin() * 1e-3
+                }
+            })
+            .collect();
+        let node = Some((g.soc[g.m / 3] - 0.3 * step, 901.0));
+        let tokens: Vec<Token> = Kernel::available_kernels()
+            .into_iter()
+            .filter_map(|k| Kernel::select(Some(k)).ok())
+            .collect();
+        let mut padded = [Padded::default(), Padded::default()];
+        let (mut s1, mut s2) = (Scratch::new(), Scratch::new());
+        let weights = BatteryWeights {
+            loss_g_per_kj: 0.13,
+            wear_g_per_ah: 0.7,
+        };
+        let mut compared = 0usize;
+        for st in p.steps.iter().step_by(7) {
+            fill_padded(&mut padded, st);
+            let kappa = p.battery.soc_per_amp(st.dt_s);
+            for run in padded[0].runs().iter().chain(padded[1].runs().iter()) {
+                for battery in [None, Some((weights, st.dt_s))] {
+                    for j in 0..g.m {
+                        let want = run.best(Scalar, &p, &g, j, kappa, &jn, node, battery, &mut s1);
+                        for &t in &tokens {
+                            let got = match t {
+                                Token::Portable => {
+                                    run.best(Scalar, &p, &g, j, kappa, &jn, node, battery, &mut s2)
+                                }
+                                #[cfg(target_arch = "x86_64")]
+                                Token::Avx2(v) => {
+                                    run.best(v, &p, &g, j, kappa, &jn, node, battery, &mut s2)
+                                }
+                                #[cfg(target_arch = "x86_64")]
+                                Token::Avx512(v) => {
+                                    run.best(v, &p, &g, j, kappa, &jn, node, battery, &mut s2)
+                                }
+                                #[cfg(target_arch = "aarch64")]
+                                Token::Neon(v) => {
+                                    run.best(v, &p, &g, j, kappa, &jn, node, battery, &mut s2)
+                                }
+                            };
+                            assert_eq!(
+                                got.to_bits(),
+                                want.to_bits(),
+                                "{}: {got} vs portable {want} at grid point {j}",
+                                t.kernel()
+                            );
+                            compared += usize::from(want.is_finite());
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 1000, "only {compared} finite values compared");
     }
 }
