@@ -16,7 +16,9 @@ use crate::strategy::StrategySettings;
 
 /// An error of a suite run, with what it was doing.
 #[derive(Debug, thiserror::Error)]
-#[error("{what}: {source}")]
+// The source is the error's cause, printed after it by `{:#}` (anyhow's
+// chain): not repeated in its own message, or the reason would show twice.
+#[error("{what}")]
 pub struct SuiteError {
     /// What failed (`--vehicles: \`x\``, …).
     pub what: String,
@@ -340,7 +342,9 @@ pub fn execute(
             .map_err(context(format!("writing {}", req.out.display())))?;
         report::suite::write(
             &req.out,
-            &format!("run {run_id}"),
+            // The output directory's name, quoted: `--out run` reads "— `run`",
+            // not "run run".
+            &format!("`{run_id}`"),
             &finished.suite_vehicles(),
         )
         .map_err(context(format!(

@@ -503,7 +503,8 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(
-        stderr.contains("rocket.csv / dp: the vehicle cannot follow the cycle at step 1"),
+        stderr.contains("note: cannot_follow")
+            && stderr.contains("rocket.csv (the vehicle cannot follow the cycle at step 1"),
         "{stderr}"
     );
     let rows: serde_json::Value =

@@ -332,7 +332,14 @@ fn the_import_command_writes_a_file_the_other_commands_take_and_refuses_with_a_p
     let bev = dir.path().join("bev.yaml");
     let prius = std::fs::read_to_string(format!("{DIR}/{PRIUS}.yaml")).unwrap();
     std::fs::write(&bev, prius.replace("pt_type:\n  HEV:", "pt_type:\n  BEV:")).unwrap();
-    let o = run(&["vehicle", "import", "--fastsim", bev.to_str().unwrap()]);
+    let o = run(&[
+        "vehicle",
+        "import",
+        "--fastsim",
+        bev.to_str().unwrap(),
+        "--kind",
+        "p2",
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -340,4 +347,82 @@ fn the_import_command_writes_a_file_the_other_commands_take_and_refuses_with_a_p
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn an_import_without_a_kind_is_refused_with_the_kinds_and_what_they_mean() {
+    let exe = env!("CARGO_BIN_EXE_emsbench");
+    let o = std::process::Command::new(exe)
+        .args([
+            "vehicle",
+            "import",
+            "--fastsim",
+            &format!("{DIR}/{PRIUS}.yaml"),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(o.stdout.is_empty());
+    for k in ImportKind::ALL {
+        assert!(
+            err.contains(&format!("  {}: {}", k.name(), k.meaning())),
+            "{err}"
+        );
+    }
+    assert!(err.contains("--kind"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn an_edited_vehicle_keeping_its_library_factors_is_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = env!("CARGO_BIN_EXE_emsbench");
+    let run = |file: &std::path::Path| {
+        std::process::Command::new(exe)
+            .args([
+                "simulate",
+                "--cycle",
+                "nedc",
+                "--strategy",
+                "rule-cdcs",
+                "--vehicle",
+            ])
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    let lib = library::entry("bmw-330e-like").unwrap().toml;
+    // As printed: no warning.
+    let same = dir.path().join("same.toml");
+    std::fs::write(&same, lib).unwrap();
+    let o = run(&same);
+    assert!(o.status.success());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
+    // A heavier car with the library's factors: a warning that says what to do.
+    let edited = dir.path().join("heavier.toml");
+    let text = lib;
+    let start = text.find("mass_kg = ").unwrap();
+    let end = start + text[start..].find('\n').unwrap();
+    let text = format!("{}mass_kg = 1950.0{}", &text[..start], &text[end..]);
+    std::fs::write(&edited, &text).unwrap();
+    let o = run(&edited);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning: ") && err.contains("derived for other parameters"),
+        "{err}"
+    );
+    assert!(err.contains("Delete the [factors] section"), "{err}");
+    // Every library car's factors match its parameters.
+    for e in library::LIBRARY {
+        let v = e.vehicle().unwrap();
+        let f = v.factors.expect("library cars carry factors");
+        assert_eq!(
+            f.derived_for,
+            Some(emsbench::vehicle::fingerprint(&v.config)),
+            "{}: set derived_for to the fingerprint",
+            e.name
+        );
+    }
 }

@@ -374,14 +374,27 @@ pub fn pareto_chart(p: &Pareto, path: &Path) -> Result<(), PlotError> {
             .collect(),
         Mark::LinePoints,
     );
+    // The DP black, every strategy in its colour of every chart.
+    if let Some(front) = c.series.last_mut() {
+        front.color = plot::strategy_color("dp");
+    }
     for s in &p.strategies {
         let b = match p.objective {
             Objective::Loss => s.battery_loss_kj,
             Objective::Wear => s.ah_throughput,
         };
-        if let (Some(f), Some(b)) = (s.fuel_corrected_g, b) {
-            c.add(s.strategy.clone(), vec![(b, f)], Mark::Points);
-        }
+        match (s.fuel_corrected_g, b) {
+            (Some(f), Some(b)) => {
+                c.add_strategy(&s.strategy, s.strategy.clone(), vec![(b, f)], Mark::Points)
+            }
+            // No result: kept in the legend as n/a.
+            _ => c.add_strategy(
+                &s.strategy,
+                format!("{}: n/a", s.strategy),
+                Vec::new(),
+                Mark::Points,
+            ),
+        };
     }
     plot::line_chart(&c, path)
 }

@@ -344,6 +344,7 @@ pub fn vehicle_factors(
             s_dis: s_mean,
             s_chg: s_mean,
             s_sustain: s_mean,
+            derived_for: Some(crate::vehicle::fingerprint(&model.vehicle.config)),
         };
         return Ok((f, FactorSource::DpCostate { s_mean }));
     }
@@ -352,6 +353,7 @@ pub fn vehicle_factors(
         s_dis: r.s_dis,
         s_chg: r.s_chg,
         s_sustain: r.s_sustain,
+        derived_for: Some(crate::vehicle::fingerprint(&model.vehicle.config)),
     };
     Ok((f, FactorSource::Sweep(Box::new(r))))
 }
@@ -362,8 +364,21 @@ pub fn vehicle_factors(
 pub fn complete_factors(
     mut vehicle: crate::vehicle::Vehicle,
 ) -> Result<(crate::vehicle::Vehicle, Option<String>), SweepError> {
-    if vehicle.factors.is_some() {
-        return Ok((vehicle, None));
+    if let Some(f) = vehicle.factors {
+        // Factors derived for other parameters (an edited copy of a library
+        // car keeps the car's [factors]): said, since they price another
+        // car's charge; the file's factors are still used, as written.
+        let now = crate::vehicle::fingerprint(&vehicle.config);
+        let note = f.derived_for.filter(|was| *was != now).map(|was| {
+            format!(
+                "warning: `{}`'s [factors] (s_dis {:.3}) were derived for other parameters \
+                 (derived_for = \"{was}\", this file's parameters are \"{now}\"): they price \
+                 another car's charge. Delete the [factors] section to derive them for this \
+                 car, or set derived_for = \"{now}\" to keep them on purpose",
+                vehicle.config.name, f.s_dis
+            )
+        });
+        return Ok((vehicle, note));
     }
     let model = Model::new(vehicle.clone());
     let (f, source) = vehicle_factors(&model, &EcmsSettings::default()).map_err(|e| {
@@ -377,8 +392,12 @@ pub fn complete_factors(
         _ => "its sweep on nedc",
     };
     let note = format!(
-        "`{}` has no [factors]: from {how}, s_dis {:.3}, s_chg {:.3}, s_sustain {:.3} (add them as a [factors] section to fix them)",
-        vehicle.config.name, f.s_dis, f.s_chg, f.s_sustain
+        "`{}` has no [factors]: from {how}, s_dis {:.3}, s_chg {:.3}, s_sustain {:.3} (add them as a [factors] section to fix them, with derived_for = \"{}\")",
+        vehicle.config.name,
+        f.s_dis,
+        f.s_chg,
+        f.s_sustain,
+        f.derived_for.map_or(String::new(), |d| d.to_string())
     );
     vehicle.factors = Some(f);
     Ok((vehicle, Some(note)))

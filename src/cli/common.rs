@@ -30,9 +30,19 @@ pub fn load_vehicle(path: Option<&Path>) -> Result<Vehicle> {
     let (v, note) = analysis::complete_factors(load_vehicle_file(path)?)?;
     if let Some(note) = note {
         let file = path.map_or("the vehicle".to_string(), |p| p.display().to_string());
-        eprintln!("note: {file}: {note}");
+        eprintln!("{}", note_line(&format!("{file}: {note}")));
     }
     Ok(v)
+}
+
+/// A note of the library as a terminal line: `note: …`, or `warning: …` when
+/// the note is a warning (`FILE: warning: …`, e.g. factors derived for other
+/// parameters).
+pub fn note_line(n: &str) -> String {
+    match n.split_once("warning: ") {
+        Some((file, rest)) => format!("warning: {file}{rest}"),
+        None => format!("note: {n}"),
+    }
 }
 
 /// `--cycle NAME|FILE|COMPOSITION`.

@@ -128,7 +128,7 @@ pub fn exec(a: &Args) -> Result<()> {
         stamp: stamp.clone(),
         command: std::env::args().collect(),
     };
-    let planned = emsbench::suite::plan(&req, &|n| eprintln!("note: {n}"))?;
+    let planned = emsbench::suite::plan(&req, &|n| eprintln!("{}", note_line(&n)))?;
     let stop = progress::stop_on_ctrl_c(
         "interrupted: finishing the running cases, then writing the summary (Ctrl-C again to quit now)",
     );
@@ -167,31 +167,39 @@ pub fn exec(a: &Args) -> Result<()> {
             }
         }
     }
+    let below_n: usize = finished
+        .vehicles
+        .iter()
+        .map(|(_, o, _)| o.cases.iter().filter(|c| c.row.below_bound).count())
+        .sum();
     println!(
-        "{cases} cases ({} failed, {} not optimal), {charts} charts in {:.1} s → {}",
+        "{cases} cases ({} failed, {} not optimal{}), {charts} charts in {:.1} s → {}",
         failed.len(),
         findings.len(),
+        if below_n > 0 {
+            format!(", {below_n} below the DP's lower bound: DEFECT")
+        } else {
+            String::new()
+        },
         started.elapsed().as_secs_f64(),
         out.join("report.md").display()
     );
+    let min = emsbench::report::score::MIN_DP_FUEL_G;
     if suite {
         println!(
-            "mean gap to DP (plug-ins: cycles beyond the electric range; hybrids: all cycles):"
+            "gap to DP of the total corrected fuel over the scored cycles (mean of the per-cycle gaps beside it where it differs; scored: the DP ends on the SoC target and burns ≥ {min:.0} g):"
         );
         for r in emsbench::report::suite::rows(&sv) {
             let gaps: Vec<String> = r
-                .mean_gap_pct
+                .scores
                 .iter()
-                .map(|(s, g, k)| {
-                    let of = if *k < r.cycles {
-                        format!(" ({k} of {})", r.cycles)
+                .map(|(s, sc)| {
+                    let of = if sc.cycles < r.cycles {
+                        format!(" ({} of {})", sc.cycles, r.cycles)
                     } else {
                         String::new()
                     };
-                    format!(
-                        "{s} {}{of}",
-                        g.map_or("—".to_string(), |v| format!("{v:+.2} %"))
-                    )
+                    format!("{s} {}{of}", emsbench::report::score::cell(sc))
                 })
                 .collect();
             println!(
@@ -204,11 +212,13 @@ pub fn exec(a: &Args) -> Result<()> {
                 gaps.join(", ")
             );
         }
+        println!("(k of n): the strategy has a result on k of the n scored cycles; report.md says which and why");
     } else if let Some((p, o, report)) = finished.vehicles.first() {
-        // As in the report: the gap in % where the DP ends on the SoC target
-        // (beyond the electric range), in grams where it burns little or nothing.
+        // As in the report: the gap in % where the cycle is scored (the DP ends
+        // on the SoC target and burns the minimum), in grams elsewhere.
         let soc_target = p.model.vehicle.config.battery.soc_final;
         let cases = emsbench::report::cases::Cases::new(&o.cases, soc_target);
+        let pct = cases.pct_cycles();
         println!(
             "{:<22} {:<14} {:>10} {:>11} {:>8}  status",
             "cycle", "strategy", "corr g", "gap to DP", "SoC_N"
@@ -216,28 +226,46 @@ pub fn exec(a: &Args) -> Result<()> {
         for c in &o.cases {
             let r = &c.row;
             let f = opt;
-            let gap = if cases.target_active(&r.cycle) {
+            let gap = if pct.contains(&r.cycle.as_str()) {
                 r.gap_pct.map_or("—".to_string(), |g| format!("{g:+.2} %"))
             } else {
                 r.gap_g.map_or("—".to_string(), |g| format!("{g:+.1} g"))
             };
             println!(
-                "{:<22} {:<14} {:>10} {:>11} {:>8}  {}",
+                "{:<22} {:<14} {:>10} {:>11} {:>8}  {}{}",
                 r.cycle,
                 r.strategy,
                 f(r.fuel_corrected_g, 1),
                 gap,
                 f(r.soc_final, 3),
-                r.status
+                r.status,
+                if r.below_bound {
+                    "  DEFECT: below the DP's lower bound"
+                } else {
+                    ""
+                }
             );
         }
-        println!("gap to DP: in % beyond the electric range (the DP ends on the SoC target), in g within it (as in the report)");
-        if !report.gap_averages.is_empty() {
-            println!("mean gap to DP over the cycles beyond the electric range:");
+        println!("gap to DP: in % where the DP ends on the SoC target and burns ≥ {min:.0} g, in g elsewhere (as in the report)");
+        if !report.gap_averages.is_empty() && !pct.is_empty() {
+            println!(
+                "gap to DP over the {} cycle{} scored in %: total (of the summed corrected fuel), mean of the per-cycle gaps:",
+                pct.len(),
+                if pct.len() == 1 { "" } else { "s" }
+            );
             for g in &report.gap_averages {
-                let v = g.mean_pct.map_or("—".to_string(), |v| format!("{v:+.2} %"));
-                let plural = if g.cycles == 1 { "" } else { "s" };
-                println!("  {:<14} {v:>9}  ({} cycle{plural})", g.strategy, g.cycles);
+                let v = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:+.2} %"));
+                let of = if g.cycles < pct.len() {
+                    format!("  ({} of {})", g.cycles, pct.len())
+                } else {
+                    String::new()
+                };
+                println!(
+                    "  {:<14} total {:>9}  mean {:>9}{of}",
+                    g.strategy,
+                    v(g.total_pct),
+                    v(g.mean_pct)
+                );
             }
         }
     }
@@ -249,17 +277,59 @@ pub fn exec(a: &Args) -> Result<()> {
     if finished.interrupted {
         return Err(Interrupted.into());
     }
+    // Findings (not optimal, cannot follow): one line per kind (status) with
+    // its count; every one of them, with its message, is in the report
+    // (*Every case*, and n/a in the gap tables).
+    let mut kinds: Vec<(emsbench::run::CaseStatus, Vec<String>, usize)> = Vec::new();
     for (v, r) in &findings {
-        let v = if suite {
-            format!("{v}: ")
+        let what = if suite {
+            format!("{v}: {}", r.cycle)
         } else {
-            String::new()
+            r.cycle.clone()
+        };
+        // A cycle the car cannot follow: once, with the step and the shortfall
+        // (the same for every strategy on it).
+        let what = if r.status == emsbench::run::CaseStatus::CannotFollow {
+            format!(
+                "{what} ({})",
+                r.message.as_deref().unwrap_or("cannot follow")
+            )
+        } else {
+            format!("{what} / {}", r.strategy)
+        };
+        match kinds.iter_mut().find(|(k, _, _)| *k == r.status) {
+            Some((_, list, n)) => {
+                *n += 1;
+                if !list.contains(&what) {
+                    list.push(what);
+                }
+            }
+            None => kinds.push((r.status, vec![what], 1)),
+        }
+    }
+    for (kind, list, n) in &kinds {
+        const SHOWN: usize = 4;
+        let more = list.len().saturating_sub(SHOWN);
+        let why = match kind {
+            emsbench::run::CaseStatus::CannotFollow => {
+                " (the car cannot follow the cycle: every strategy's case on it)"
+            }
+            emsbench::run::CaseStatus::TargetMissed => " (PMP ended off its SoC tolerance)",
+            emsbench::run::CaseStatus::StateConstrained => {
+                " (PMP's path rides a SoC limit: a constant co-state is not the optimum)"
+            }
+            _ => "",
         };
         eprintln!(
-            "note: {v}{} / {}: {}",
-            r.cycle,
-            r.strategy,
-            r.message.as_deref().unwrap_or(r.status.as_str())
+            "note: {kind}{why}: {n} case{} — {}{}; each with its message in {}",
+            if *n == 1 { "" } else { "s" },
+            list[..list.len().min(SHOWN)].join(", "),
+            if more > 0 {
+                format!(", … {more} more")
+            } else {
+                String::new()
+            },
+            out.join("report.md").display()
         );
     }
     if !failed.is_empty() {

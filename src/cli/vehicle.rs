@@ -30,7 +30,8 @@ pub struct Args {
     /// ready to be replaced with measured data.
     #[arg(long)]
     with_maps: bool,
-    /// The template of this layout: through-the-road, p2, series or power-split.
+    /// The template of this layout: through-the-road, p2, series or
+    /// power-split (each a library car that documents every field of it).
     #[arg(long, value_name = "KIND", conflicts_with = "vehicle")]
     kind: Option<String>,
     /// Print this vehicle instead (a file, validated; or a library name).
@@ -55,11 +56,13 @@ pub enum Action {
         /// The FASTSim vehicle file (`fastsim.Vehicle.to_yaml()`).
         #[arg(long, value_name = "FILE.yaml")]
         fastsim: PathBuf,
-        /// The layout to write: p2 (FASTSim's own parallel topology, with an
-        /// assumed six-speed gearbox) or power-split (THS-II, the planetary and
-        /// MG1 from the 2016 Prius).
-        #[arg(long, value_name = "KIND", default_value = "p2")]
-        kind: String,
+        /// The layout to write (required: FASTSim's file does not say which
+        /// gearing the car has, and the choice changes its fuel). Without it
+        /// the command lists the kinds and what each means: p2 (FASTSim's own
+        /// parallel topology, with an assumed six-speed gearbox) or
+        /// power-split (THS-II, the planetary and MG1 from the 2016 Prius).
+        #[arg(long, value_name = "KIND")]
+        kind: Option<String>,
         /// Write the vehicle file here (atomically) instead of printing it.
         #[arg(short, long, value_name = "FILE.toml")]
         out: Option<PathBuf>,
@@ -69,7 +72,7 @@ pub enum Action {
 /// Runs `emsbench vehicle`.
 pub fn exec(a: Args) -> Result<()> {
     if let Some(Action::Import { fastsim, kind, out }) = a.action {
-        return import(&fastsim, &kind, out.as_deref());
+        return import(&fastsim, kind.as_deref(), out.as_deref());
     }
     let kind_template = match a.kind.as_deref() {
         None => None,
@@ -122,14 +125,25 @@ fn template(kind: Kind) -> &'static library::Entry {
 }
 
 /// `emsbench vehicle import`.
-fn import(fastsim: &Path, kind: &str, out: Option<&Path>) -> Result<()> {
+fn import(fastsim: &Path, kind: Option<&str>, out: Option<&Path>) -> Result<()> {
     use emsbench::vehicle::fastsim::{FastsimFile, ImportKind};
+    // The file first: its own errors (not a hybrid, a bad field) come before
+    // the choice of layout.
+    let file = FastsimFile::load(fastsim)?;
     let kind = match kind {
-        "p2" => ImportKind::P2,
-        "power-split" => ImportKind::PowerSplit,
-        other => anyhow::bail!("unknown --kind `{other}`; an import is p2 or power-split"),
+        None => anyhow::bail!(
+            "choose the layout with --kind: FASTSim's file does not say how the car's \
+             machines are geared, and the choice changes its fuel (the 2016 Prius on UDDS: \
+             324.4 g as p2, 333.7 g as power-split). The kinds:\n{}\ne.g. `emsbench vehicle \
+             import --fastsim {} --kind {}`",
+            ImportKind::list(),
+            fastsim.display(),
+            ImportKind::ALL[0].name()
+        ),
+        Some(k) => ImportKind::from_name(k)
+            .with_context(|| format!("unknown --kind `{k}`; the kinds:\n{}", ImportKind::list()))?,
     };
-    let (text, import) = FastsimFile::load(fastsim)?.import(kind)?;
+    let (text, import) = file.import(kind)?;
     for (path, why) in &import.left_out {
         eprintln!("note: not imported: `{path}`: {why}");
     }

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{render, DrawError, PlotError, FAMILY};
+use super::{legend, render, DrawError, PlotError, FAMILY};
 use crate::vehicle::{Engine, RPM};
 
 /// Brake efficiency `T·ω / (ṁ·Q_lhv)` of the engine on a regular grid.
@@ -146,21 +146,45 @@ pub fn engine_map_panels(
     (rows, cols): (usize, usize),
     path: &Path,
 ) -> Result<(), PlotError> {
-    let size = (800 * cols as u32, 560 * rows as u32);
+    // Wide enough for the legend beside each map.
+    let size = (1000 * cols as u32, 560 * rows as u32);
     let peak = grid.peak();
     let levels = grid.levels();
     let contours: Vec<(f64, Segments)> = levels.iter().map(|&l| (l, grid.contour(l))).collect();
     render(path, size, |root| {
         let e = |x: &dyn std::fmt::Display| DrawError(x.to_string());
-        let (x0, x1) = (grid.speed_rpm[0], grid.speed_rpm[grid.speed_rpm.len() - 1]);
+        let (g0, g1) = (grid.speed_rpm[0], grid.speed_rpm[grid.speed_rpm.len() - 1]);
+        // A margin on both sides, so that points at the map's edge speeds
+        // (idle, 800 rpm) are drawn whole, not cut in half by the axis.
+        let (x0, x1) = (g0 - 0.03 * (g1 - g0), g1 + 0.03 * (g1 - g0));
         let y1 = grid.torque_nm[grid.torque_nm.len() - 1] * 1.05;
         let (di, dj) = (
             grid.speed_rpm[1] - grid.speed_rpm[0],
             grid.torque_nm[1] - grid.torque_nm[0],
         );
         for (area, panel) in root.split_evenly((rows, cols)).iter().zip(panels) {
-            let mut c = ChartBuilder::on(area)
-                .caption(&panel.title, (FAMILY, 22))
+            // The title at a size that fits the panel (never into its
+            // neighbour's), the legend beside the map.
+            let body = legend::titled(area, &panel.title)?;
+            let mut entries = vec![legend::Entry {
+                name: "full load".into(),
+                color: BLACK,
+                swatch: legend::Swatch::Line(2),
+            }];
+            if let Some((label, _)) = &panel.line {
+                entries.push(legend::Entry {
+                    name: label.clone(),
+                    color: RGBColor(31, 87, 180),
+                    swatch: legend::Swatch::Line(2),
+                });
+            }
+            entries.push(legend::Entry {
+                name: format!("engine on: {} steps", panel.points.len()),
+                color: RGBColor(214, 39, 40),
+                swatch: legend::Swatch::Dot,
+            });
+            let (plot_area, legend_area) = legend::beside(&body, &entries, None);
+            let mut c = ChartBuilder::on(&plot_area)
                 .margin(14)
                 .margin_right(30)
                 .x_label_area_size(44)
@@ -168,7 +192,13 @@ pub fn engine_map_panels(
                 .build_cartesian_2d(x0..x1, 0.0..y1)
                 .map_err(|x| e(&x))?;
             c.configure_mesh()
-                .x_label_formatter(&|x| format!("{x:.0}"))
+                .x_label_formatter(&|x| {
+                    if *x < g0 - 1e-9 || *x > g1 + 1e-9 {
+                        String::new()
+                    } else {
+                        format!("{x:.0}")
+                    }
+                })
                 .y_label_formatter(&|y| format!("{y:.0}"))
                 .x_desc("Engine speed [rpm]")
                 .y_desc("Engine torque [Nm]")
@@ -213,17 +243,11 @@ pub fn engine_map_panels(
                 grid.full_load.clone(),
                 BLACK.stroke_width(2),
             ))
-            .map_err(|x| e(&x))?
-            .label("full load")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
-            if let Some((label, line)) = &panel.line {
+            .map_err(|x| e(&x))?;
+            if let Some((_, line)) = &panel.line {
                 let blue = RGBColor(31, 87, 180);
                 c.draw_series(LineSeries::new(line.clone(), blue.stroke_width(2)))
-                    .map_err(|x| e(&x))?
-                    .label(label)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], blue.stroke_width(2))
-                    });
+                    .map_err(|x| e(&x))?;
             }
             let dot = RGBColor(214, 39, 40);
             c.draw_series(
@@ -233,21 +257,10 @@ pub fn engine_map_panels(
                     .filter(|p| p.0.is_finite() && p.1.is_finite())
                     .map(|&p| Circle::new(p, 3, dot.mix(0.5).filled())),
             )
-            .map_err(|x| e(&x))?
-            .label(format!(
-                "engine on ({} steps; darker where they overlap)",
-                panel.points.len()
-            ))
-            .legend(move |(x, y)| Circle::new((x + 12, y), 4, dot.filled()));
-
-            // Lower right: low torque at high speed, where no strategy runs.
-            c.configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .label_font((FAMILY, 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|x| e(&x))?;
+            .map_err(|x| e(&x))?;
+            if let Some(l) = legend_area {
+                legend::draw(&l, &entries)?;
+            }
         }
         Ok(())
     })

@@ -13,6 +13,7 @@ use plotters::style::{register_font, FontStyle};
 mod bars;
 mod engine_map;
 mod heat;
+pub mod legend;
 mod stacked;
 
 pub use bars::{bar_chart, Bars};
@@ -56,6 +57,24 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
+
+/// The colour of a strategy, the same in every chart of every command (run,
+/// study, pareto, sweep, the factors' validation), so a reader learns it once:
+/// the DP black (and drawn bold), the others from [`PALETTE`]. The one place
+/// a strategy's colour is chosen.
+pub fn strategy_color(strategy: &str) -> RGBColor {
+    match strategy {
+        "dp" => BLACK,
+        "pmp" => PALETTE[9],
+        "ecms-blended" => PALETTE[0],
+        "ecms-cdcs" => PALETTE[1],
+        "aecms" => PALETTE[2],
+        "rule-cdcs" => PALETTE[3],
+        "ecms-const" => PALETTE[4],
+        "ecms-battery" => PALETTE[6],
+        _ => PALETTE[5],
+    }
+}
 
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,7 +120,9 @@ pub struct Chart {
     pub y_label: String,
     /// Series in drawing order.
     pub series: Vec<Series>,
-    /// Where the legend goes; `None` for no legend (e.g. lower panels of a stack).
+    /// Whether there is a legend (`Some`, any position: it is always drawn
+    /// beside the plot, never over the data); `None` for none (e.g. lower
+    /// panels of a stack).
     pub legend: Option<SeriesLabelPosition>,
     /// Force the y range to include 0.
     pub y_from_zero: bool,
@@ -109,6 +130,9 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
     /// Categorical x axis: x = 0, 1, … are labelled with these names.
     pub x_names: Option<Vec<String>>,
+    /// The legend column's width [px] (reserved even without a legend, so
+    /// that stacked panels' axes line up); `None`: as wide as the legend.
+    pub legend_column: Option<u32>,
 }
 
 impl Chart {
@@ -127,6 +151,7 @@ impl Chart {
             y_from_zero: false,
             y_range: None,
             x_names: None,
+            legend_column: None,
         }
     }
 
@@ -145,6 +170,25 @@ impl Chart {
             color,
             spread: Vec::new(),
         });
+        self
+    }
+}
+
+impl Chart {
+    /// Adds a strategy's series in its colour ([`strategy_color`]); the DP's
+    /// is drawn bold whatever `mark` says.
+    pub fn add_strategy(
+        &mut self,
+        strategy: &str,
+        name: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        mark: Mark,
+    ) -> &mut Self {
+        let mark = if strategy == "dp" { Mark::Bold } else { mark };
+        self.add(name, points, mark);
+        if let Some(s) = self.series.last_mut() {
+            s.color = strategy_color(strategy);
+        }
         self
     }
 }
@@ -228,7 +272,23 @@ fn category_label(names: &[String], x: f64) -> String {
     names.get(i as usize).cloned().unwrap_or_default()
 }
 
-/// Draws an x–y chart on an area.
+/// The legend entry of a series.
+fn entry(s: &Series) -> legend::Entry {
+    legend::Entry {
+        name: s.name.clone(),
+        color: s.color,
+        swatch: match s.mark {
+            Mark::Line => legend::Swatch::Line(2),
+            Mark::LinePoints => legend::Swatch::Line(2),
+            Mark::Bold => legend::Swatch::Line(4),
+            Mark::Wide => legend::Swatch::Line(8),
+            Mark::Points | Mark::Dots => legend::Swatch::Dot,
+        },
+    }
+}
+
+/// Draws an x–y chart on an area: the title above, the legend (every series,
+/// also one without points) beside the plot, never over its data.
 pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), DrawError> {
     let e = |x: &dyn std::fmt::Display| DrawError(x.to_string());
     let xs = chart
@@ -246,8 +306,14 @@ pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), DrawError> {
     let (y0, y1) = chart
         .y_range
         .unwrap_or_else(|| range(ys, chart.y_from_zero));
-    let mut c = ChartBuilder::on(area)
-        .caption(&chart.title, (FAMILY, 24))
+    let body = legend::titled(area, &chart.title)?;
+    let entries: Vec<legend::Entry> = if chart.legend.is_some() {
+        chart.series.iter().map(entry).collect()
+    } else {
+        Vec::new()
+    };
+    let (plot_area, legend_area) = legend::beside(&body, &entries, chart.legend_column);
+    let mut c = ChartBuilder::on(&plot_area)
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
@@ -260,11 +326,14 @@ pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), DrawError> {
         .y_desc(&chart.y_label)
         .axis_desc_style((FAMILY, 18))
         .label_style((FAMILY, 15))
+        .y_label_formatter(&legend::tick)
         .light_line_style(RGBColor(235, 235, 235));
     if chart.x_names.is_some() {
         mesh.x_labels(names.len() + 1)
             .x_label_formatter(&label_x)
             .disable_x_mesh();
+    } else {
+        mesh.x_label_formatter(&legend::tick);
     }
     mesh.draw().map_err(|x| e(&x))?;
     let clamp = |y: f64| y.clamp(y0, y1);
@@ -285,22 +354,14 @@ pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), DrawError> {
                 };
                 let pts = pts.into_iter().map(|(x, y)| (x, clamp(y)));
                 c.draw_series(LineSeries::new(pts, color.stroke_width(width)))
-                    .map_err(|x| e(&x))?
-                    .label(&s.name)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(width))
-                    });
+                    .map_err(|x| e(&x))?;
             }
             Mark::LinePoints => {
                 let line: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (x, clamp(y))).collect();
                 c.draw_series(line.iter().map(|&p| Circle::new(p, 4, color.filled())))
                     .map_err(|x| e(&x))?;
                 c.draw_series(LineSeries::new(line, color.stroke_width(2)))
-                    .map_err(|x| e(&x))?
-                    .label(&s.name)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-                    });
+                    .map_err(|x| e(&x))?;
             }
             Mark::Points => {
                 // Error bars first, beneath the points.
@@ -318,28 +379,18 @@ pub fn draw_chart(area: &Area, chart: &Chart) -> Result<(), DrawError> {
                 c.draw_series(bars).map_err(|x| e(&x))?;
                 let inside = pts.into_iter().filter(|p| (y0..=y1).contains(&p.1));
                 c.draw_series(inside.map(|p| Circle::new(p, 4, color.filled())))
-                    .map_err(|x| e(&x))?
-                    .label(&s.name)
-                    .legend(move |(x, y)| Circle::new((x + 12, y), 4, color.filled()));
+                    .map_err(|x| e(&x))?;
             }
             Mark::Dots => {
                 let inside = pts.into_iter().filter(|p| (y0..=y1).contains(&p.1));
                 let style = color.mix(0.45).filled();
                 c.draw_series(inside.map(|p| Circle::new(p, 2, style)))
-                    .map_err(|x| e(&x))?
-                    .label(&s.name)
-                    .legend(move |(x, y)| Circle::new((x + 12, y), 4, color.filled()));
+                    .map_err(|x| e(&x))?;
             }
         }
     }
-    if let Some(pos) = &chart.legend {
-        c.configure_series_labels()
-            .position(pos.clone())
-            .label_font((FAMILY, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+    if let Some(l) = legend_area {
+        legend::draw(&l, &entries)?;
     }
     Ok(())
 }

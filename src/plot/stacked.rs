@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{category_label, render, DrawError, PlotError, FAMILY};
+use super::{category_label, legend, render, DrawError, PlotError, FAMILY};
 
 /// Bars of stacked parts: one bar per `groups` entry, one part per series.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,11 +40,21 @@ pub fn stacked_bars(b: &StackedBars, path: &Path) -> Result<(), PlotError> {
             })
             .collect();
         let top = totals.iter().copied().fold(0.0, f64::max).max(1e-9);
-        // A third above the tallest bar for the legend.
-        let y1 = top * 1.45;
+        // Room above the tallest bar for its total only: the legend is beside.
+        let y1 = top * 1.08;
         let n = b.groups.len() as f64;
-        let mut c = ChartBuilder::on(root)
-            .caption(&b.title, (FAMILY, 22))
+        let body = legend::titled(root, &b.title)?;
+        let entries: Vec<legend::Entry> = b
+            .series
+            .iter()
+            .map(|(name, _, color)| legend::Entry {
+                name: name.clone(),
+                color: *color,
+                swatch: legend::Swatch::Box,
+            })
+            .collect();
+        let (plot_area, legend_area) = legend::beside(&body, &entries, None);
+        let mut c = ChartBuilder::on(&plot_area)
             .margin(16)
             .x_label_area_size(48)
             .y_label_area_size(72)
@@ -58,12 +68,13 @@ pub fn stacked_bars(b: &StackedBars, path: &Path) -> Result<(), PlotError> {
             .label_style((FAMILY, 15))
             .x_labels(b.groups.len() + 1)
             .x_label_formatter(&label_x)
+            .y_label_formatter(&legend::tick)
             .disable_x_mesh()
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(|x| e(&x))?;
         let mut base = vec![0.0; b.groups.len()];
-        for (name, vals, color) in &b.series {
+        for (_, vals, color) in &b.series {
             let color = *color;
             let parts: Vec<Rectangle<(f64, f64)>> = vals
                 .iter()
@@ -81,12 +92,7 @@ pub fn stacked_bars(b: &StackedBars, path: &Path) -> Result<(), PlotError> {
                     r
                 })
                 .collect();
-            c.draw_series(parts)
-                .map_err(|x| e(&x))?
-                .label(name)
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 6), (x + 16, y + 6)], color.filled())
-                });
+            c.draw_series(parts).map_err(|x| e(&x))?;
         }
         let labels = totals.iter().enumerate().map(|(i, t)| {
             Text::new(
@@ -96,13 +102,9 @@ pub fn stacked_bars(b: &StackedBars, path: &Path) -> Result<(), PlotError> {
             )
         });
         c.draw_series(labels).map_err(|x| e(&x))?;
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        if let Some(l) = legend_area {
+            legend::draw(&l, &entries)?;
+        }
         Ok(())
     })
 }

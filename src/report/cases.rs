@@ -57,6 +57,14 @@ impl<'a> Cases<'a> {
             .find(|c| c.row.cycle == cycle && c.row.strategy == strategy && c.row.status.is_ok())
     }
 
+    /// The status of a case as the report says it (`not run` without a row).
+    pub fn status(&self, cycle: &str, strategy: &str) -> String {
+        self.cases
+            .iter()
+            .find(|c| c.row.cycle == cycle && c.row.strategy == strategy)
+            .map_or("not run".to_string(), |c| c.row.status.to_string())
+    }
+
     /// The trajectory of a finished case.
     pub fn trajectory(&self, cycle: &str, strategy: &str) -> Option<&'a Trajectory> {
         self.case(cycle, strategy)
@@ -94,6 +102,59 @@ impl<'a> Cases<'a> {
         self.cycles()
             .into_iter()
             .filter(|c| self.target_active(c))
+            .collect()
+    }
+
+    /// Cycles scored in %: the DP ends on the target and burns at least
+    /// [`crate::report::score::MIN_DP_FUEL_G`] (the headline rule, see
+    /// [`crate::report::score`]), in run order.
+    pub fn pct_cycles(&self) -> Vec<&'a str> {
+        self.cycles()
+            .into_iter()
+            .filter(|c| self.target_active(c) && self.dp_burns_enough(c))
+            .collect()
+    }
+
+    /// Cycles with a DP result given in grams: within the electric range, or
+    /// beyond it with the DP burning less than the minimum.
+    pub fn gram_cycles(&self) -> Vec<&'a str> {
+        self.cycles()
+            .into_iter()
+            .filter(|c| {
+                self.row(c, "dp").is_some() && !(self.target_active(c) && self.dp_burns_enough(c))
+            })
+            .collect()
+    }
+
+    /// Cycles beyond the electric range whose DP burns less than the minimum
+    /// (in the grams table although the DP ends on the target).
+    pub fn small_active_cycles(&self) -> Vec<&'a str> {
+        self.active_cycles()
+            .into_iter()
+            .filter(|c| !self.dp_burns_enough(c))
+            .collect()
+    }
+
+    fn dp_burns_enough(&self, cycle: &str) -> bool {
+        self.row(cycle, "dp")
+            .and_then(|r| r.fuel_corrected_g)
+            .is_some_and(super::score::scored_in_pct)
+    }
+
+    /// The headline score of `strategy` over `cycles` (see [`super::score`]).
+    pub fn score(&self, strategy: &str, cycles: &[&str]) -> super::score::Score {
+        super::score::score(cycles.iter().filter_map(|cy| {
+            let dp = self.row(cy, "dp")?.fuel_corrected_g?;
+            Some((dp, self.row(cy, strategy).and_then(|r| r.fuel_corrected_g)))
+        }))
+    }
+
+    /// Cases below the DP's proven lower bound: defects.
+    pub fn below_bound(&self) -> Vec<&'a Row> {
+        self.cases
+            .iter()
+            .map(|c| &c.row)
+            .filter(|r| r.below_bound)
             .collect()
     }
 

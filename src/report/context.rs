@@ -4,12 +4,12 @@
 
 use std::path::Path;
 
-use plotters::prelude::{RGBColor, BLACK};
+use plotters::prelude::RGBColor;
 
 use super::cases::Cases;
 use super::ReportInput;
 use crate::analysis::losses::{self, ModeSplit};
-use crate::plot::{PlotError, PALETTE};
+use crate::plot::PlotError;
 
 /// The baseline the thesis compares against.
 pub(super) const BASELINE: &str = "rule-cdcs";
@@ -38,8 +38,6 @@ pub(super) struct Shared<'a> {
     pub(super) c: Cases<'a>,
     /// Cycles whose DP ends on the SoC target.
     pub(super) active: Vec<&'a str>,
-    /// Cycles within the electric range.
-    pub(super) inactive: Vec<&'a str>,
     /// The strategies scored against the DP.
     pub(super) scored: Vec<&'a str>,
     /// The sweep's `s_sustain`, when it ran.
@@ -62,7 +60,6 @@ impl<'a> Shared<'a> {
         }
         Shared {
             active: c.active_cycles(),
-            inactive: c.inactive_cycles(),
             scored: c.scored(),
             s_sustain: r.sweep.map(|s| s.s_sustain),
             splits,
@@ -80,16 +77,7 @@ impl<'a> Shared<'a> {
     }
 }
 
-/// The colour of a strategy, the same in every chart.
+/// The colour of a strategy: the one palette's ([`crate::plot::strategy_color`]).
 pub(super) fn color_of(strategy: &str) -> RGBColor {
-    match strategy {
-        "dp" => BLACK,
-        "pmp" => PALETTE[9],
-        "ecms-blended" => PALETTE[0],
-        "ecms-cdcs" => PALETTE[1],
-        "aecms" => PALETTE[2],
-        "rule-cdcs" => PALETTE[3],
-        "ecms-const" => PALETTE[4],
-        _ => PALETTE[5],
-    }
+    crate::plot::strategy_color(strategy)
 }

@@ -14,6 +14,7 @@
 pub mod cases;
 mod context;
 mod markdown;
+pub mod score;
 pub mod sections;
 mod stats;
 pub mod suite;
@@ -98,7 +99,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     let mut doc = Doc::default();
     let md = &mut doc.md;
 
-    let _ = writeln!(md, "# emsbench report — run {}\n", r.run_id);
+    let _ = writeln!(md, "# emsbench report — `{}`\n", r.run_id);
     let ok = r.cases.iter().filter(|c| c.row.status.is_ok()).count();
     let _ =
         writeln!(
@@ -131,7 +132,8 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
          `(m_corr − m_DP) / m_DP` on corrected fuel. Each DP result is certified: beside its \
          path's fuel (an achievable upper bound of the optimum) it carries a proven lower \
          bound, so the optimum lies in the bracket between them; a strategy below the lower \
-         bound would be a defect, and the run's exit status says so. Machine, vehicle and settings: `run.json`; every \
+         bound is a defect: it is listed under **DEFECT** before the gap tables, marked in \
+         them, and the run exits with status 2. Machine, vehicle and settings: `run.json`; every \
          figure below: `summary.csv`, `trajectories/`.\n\n",
     );
 

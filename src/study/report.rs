@@ -8,6 +8,7 @@ use std::fmt::Write;
 use std::path::Path;
 
 use crate::plot::{self, Chart, Mark};
+use crate::report::score::{cell, score, scored_in_pct, Score, MIN_DP_FUEL_G};
 
 use super::file::Study;
 use super::merge::Merged;
@@ -22,9 +23,11 @@ fn x_of(values: &[String], v: &str) -> f64 {
 }
 
 /// Per strategy and value of axis `a`: the study's cycles' summed corrected
-/// fuel \[kg\] and the mean gap to the DP [%], averaged over the other axes'
-/// values, for one base vehicle. `None` where a case failed.
-type AxisTable = BTreeMap<String, Vec<(Option<f64>, Option<f64>)>>;
+/// fuel \[kg\], averaged over the other axes' values, and the gap to the DP
+/// by the headline rule ([`crate::report::score`]: the gap of the total over
+/// every variant × cycle where the DP burns the minimum, and the mean of those
+/// per-case gaps), for one base vehicle. `None` where a case failed.
+type AxisTable = BTreeMap<String, Vec<(Option<f64>, Option<Score>)>>;
 
 fn axis_table(
     rows: &[&StudyRow],
@@ -47,7 +50,8 @@ fn axis_table(
                 .collect();
             // Summed over cycles per variant, then averaged over the variants.
             let mut by_variant: BTreeMap<String, (f64, bool)> = BTreeMap::new();
-            let (mut gaps, mut gap_n, mut gap_ok) = (0.0, 0usize, true);
+            let mut pairs: Vec<(f64, Option<f64>)> = Vec::new();
+            let mut gap_ok = true;
             for r in &of {
                 let key = format!("{:?}", r.params);
                 let e = by_variant.entry(key).or_insert((0.0, true));
@@ -56,19 +60,30 @@ fn axis_table(
                     None => e.1 = false,
                 }
                 if s != "dp" {
-                    match r.gap_pct {
-                        Some(g) => {
-                            gaps += g;
-                            gap_n += 1;
+                    // The DP of the same variant and cycle.
+                    let dp = rows
+                        .iter()
+                        .find(|d| {
+                            d.strategy == "dp"
+                                && d.cycle == r.cycle
+                                && d.params == r.params
+                                && d.explicit == r.explicit
+                        })
+                        .and_then(|d| d.fuel_corrected_g);
+                    match (dp, r.fuel_corrected_g) {
+                        (Some(d), f) if scored_in_pct(d) => {
+                            gap_ok &= f.is_some();
+                            pairs.push((d, f));
                         }
-                        None => gap_ok = false,
+                        (Some(_), _) => {}
+                        (None, _) => gap_ok = false,
                     }
                 }
             }
             let fuel = (!by_variant.is_empty() && by_variant.values().all(|v| v.1)).then(|| {
                 by_variant.values().map(|v| v.0).sum::<f64>() / by_variant.len() as f64 / 1e3
             });
-            let gap = (gap_ok && gap_n > 0).then(|| gaps / gap_n as f64);
+            let gap = (gap_ok && !pairs.is_empty()).then(|| score(pairs));
             per_value.push((fuel, gap));
         }
         t.insert(s.clone(), per_value);
@@ -141,7 +156,7 @@ pub fn write_report(
     );
     let _ = writeln!(
         md,
-        "Cycles: {}. Fuel is the corrected fuel (ending below the SoC target is paid at the vehicle's s_dis) summed over these cycles, per variant; where another axis varies too, the mean over its values. The gap is each strategy's corrected fuel against the DP of the same variant and cycle, averaged over the cycles.\n",
+        "Cycles: {}. Fuel is the corrected fuel (ending below the SoC target is paid at the vehicle's s_dis) summed over these cycles, per variant; where another axis varies too, the mean over its values. The gap follows the headline rule of `emsbench run`: the gap of the strategy's total corrected fuel to the DP's total of the same variants and cycles, counting only the cases where the DP burns at least {MIN_DP_FUEL_G:.0} g (a relative gap of a case where the DP burns almost nothing would decide a mean on its own), with the mean of those per-case gaps beside it where the two differ.\n",
         cycles.join(", ")
     );
     let mut charts = Vec::new();
@@ -177,7 +192,7 @@ pub fn write_report(
                 }
                 for s in strategies.iter().filter(|s| *s != "dp") {
                     let g = t[s][i].1;
-                    let _ = write!(md, " {} |", g.map_or("—".into(), |x| format!("{x:+.2} %")));
+                    let _ = write!(md, " {} |", g.map_or("—".into(), |x| cell(&x)));
                 }
                 md.push('\n');
             }
@@ -192,7 +207,7 @@ pub fn write_report(
             let mut gap = Chart::new(
                 format!("{vehicle}: gap to the DP against {axis}"),
                 axis.clone(),
-                "mean gap to the DP [%]",
+                "gap of the total corrected fuel to the DP [%]",
             );
             if !numeric {
                 fuel.x_names = Some(values.clone());
@@ -204,19 +219,19 @@ pub fn write_report(
                         .iter()
                         .zip(&t[s])
                         .filter_map(|(v, p)| {
-                            let y = if k == 0 { p.0 } else { p.1 };
+                            let y = if k == 0 {
+                                p.0
+                            } else {
+                                p.1.and_then(|g| g.total_pct)
+                            };
                             y.map(|y| (x_of(values, v), y))
                         })
                         .collect()
                 };
-                let mark = if s == "dp" {
-                    Mark::Bold
-                } else {
-                    Mark::LinePoints
-                };
-                fuel.add(s.clone(), pts(0), mark);
+                // Every strategy in its colour of every chart, the DP bold black.
+                fuel.add_strategy(s, s.clone(), pts(0), Mark::LinePoints);
                 if s != "dp" {
-                    gap.add(s.clone(), pts(1), Mark::LinePoints);
+                    gap.add_strategy(s, s.clone(), pts(1), Mark::LinePoints);
                 }
             }
             for (chart, kind) in [(&fuel, "fuel"), (&gap, "gap")] {
@@ -346,15 +361,27 @@ pub fn write_report(
             }
             for s in strategies.iter().filter(|s| *s != "dp") {
                 let r = of(s);
-                let gaps: Option<Vec<f64>> = r.iter().map(|r| r.gap_pct).collect();
+                // The headline rule, against the DP of the same case and cycle.
+                let dp = of("dp");
+                let pairs: Vec<(f64, Option<f64>)> = r
+                    .iter()
+                    .filter_map(|r| {
+                        let d = dp
+                            .iter()
+                            .find(|d| d.cycle == r.cycle)
+                            .and_then(|d| d.fuel_corrected_g)?;
+                        scored_in_pct(d).then_some((d, r.fuel_corrected_g))
+                    })
+                    .collect();
+                let complete = pairs.iter().all(|p| p.1.is_some());
                 let _ = write!(
                     md,
                     " {} |",
-                    gaps.filter(|g| !g.is_empty())
-                        .map_or("—".into(), |g| format!(
-                            "{:+.2} %",
-                            g.iter().sum::<f64>() / g.len() as f64
-                        ))
+                    if complete && !pairs.is_empty() {
+                        cell(&score(pairs))
+                    } else {
+                        "—".into()
+                    }
                 );
             }
             md.push('\n');

@@ -57,6 +57,47 @@ pub enum ImportKind {
 }
 
 impl ImportKind {
+    /// Every kind an import can take, with its `--kind` name and what it
+    /// means: the one list the command line's help and its refusal read (a
+    /// new kind is added here and in the `match`es below).
+    pub const ALL: [ImportKind; 2] = [ImportKind::P2, ImportKind::PowerSplit];
+
+    /// Its `--kind` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ImportKind::P2 => "p2",
+            ImportKind::PowerSplit => "power-split",
+        }
+    }
+
+    /// What it writes, in a line.
+    pub fn meaning(self) -> &'static str {
+        match self {
+            ImportKind::P2 => {
+                "P2 parallel: FASTSim's own HEV topology (engine, one motor, one \
+                 transmission) with an assumed six-speed gearbox and the gear as a control"
+            }
+            ImportKind::PowerSplit => {
+                "power-split (THS-II): the planetary, MG1 and MG2's gearing from the 2016 \
+                 Toyota Prius's published figures (for Toyota and Lexus hybrids)"
+            }
+        }
+    }
+
+    /// The kind of a `--kind` name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The kinds as a list for a message: `  p2: …` per line.
+    pub fn list() -> String {
+        Self::ALL
+            .iter()
+            .map(|k| format!("  {}: {}", k.name(), k.meaning()))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
     /// The layout it writes.
     pub fn kind(self) -> Kind {
         match self {

@@ -21,9 +21,10 @@ pub mod table;
 
 pub use battery::{current_a, Battery, BatteryLimit, BatteryStep, BatteryWeights};
 pub use config::{
-    BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig, EngineConfig,
-    FactorsConfig, GearChoice, GearboxConfig, GensetConfig, Kind, MachineConfig, MapConfig,
-    PlanetaryConfig, PowertrainConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
+    fingerprint, BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig,
+    EngineConfig, FactorsConfig, Fingerprint, GearChoice, GearboxConfig, GensetConfig, Kind,
+    MachineConfig, MapConfig, PlanetaryConfig, PowertrainConfig, VehicleConfig,
+    DEFAULT_VEHICLE_TOML,
 };
 
 /// A vehicle's equivalence factors (see [`FactorsConfig`]).

@@ -5,10 +5,10 @@
 
 use std::fmt::Write as _;
 
-use plotters::prelude::{SeriesLabelPosition, BLACK};
+use plotters::prelude::{RGBColor, SeriesLabelPosition, BLACK};
 use serde::Serialize;
 
-use crate::plot::{self, Chart, Mark, PALETTE};
+use crate::plot::{self, Chart, Mark};
 use crate::report::cases::Cases;
 use crate::report::context::{Doc, Shared};
 use crate::report::markdown::{chart_path, f, image, md_escape, signed, table};
@@ -145,7 +145,7 @@ fn validation_chart(v: &FactorValidation) -> Chart {
         Mark::Bold,
     );
     if let Some(s) = ch.series.last_mut() {
-        s.color = BLACK;
+        s.color = plot::strategy_color("pmp");
     }
     // Each estimate a little to the side of the cycle's slot, with its spread
     // over the trip (± one standard deviation) as a bar.
@@ -170,11 +170,18 @@ fn validation_chart(v: &FactorValidation) -> Chart {
             Mark::Points,
         );
         if let Some(s) = ch.series.last_mut() {
-            s.color = PALETTE[k % PALETTE.len()];
+            // Each strategy in its colour; the DP's co-state black, the
+            // sweep's s_sustain (not a strategy) grey.
+            let first = e.name.split_whitespace().next().unwrap_or("");
+            s.color = match first {
+                "DP" => BLACK,
+                "sweep" => RGBColor(110, 110, 110),
+                other => plot::strategy_color(other),
+            };
             s.spread = spread;
         }
     }
-    // Head room above the points for the legend.
+    // The legend is beside the plot: a small margin only.
     let (lo, hi) = ch
         .series
         .iter()
@@ -189,7 +196,7 @@ fn validation_chart(v: &FactorValidation) -> Chart {
         });
     if lo.is_finite() {
         let span = (hi - lo).max(0.1);
-        ch.y_range = Some((lo - 0.05 * span, hi + 0.45 * span));
+        ch.y_range = Some((lo - 0.05 * span, hi + 0.05 * span));
     }
     ch.legend = Some(SeriesLabelPosition::UpperRight);
     ch

@@ -7,9 +7,9 @@ use std::fmt::Write as _;
 use plotters::prelude::{RGBColor, SeriesLabelPosition};
 
 use crate::model::Model;
-use crate::plot::{self, Chart, Mark, PALETTE};
+use crate::plot::{self, Chart, Mark};
 use crate::report::cases::Cases;
-use crate::report::context::{color_of, Doc, Shared};
+use crate::report::context::{Doc, Shared};
 use crate::report::markdown::{chart_path, file_stem, image, md_escape};
 use crate::sim::Trajectory;
 
@@ -51,15 +51,7 @@ pub fn cumulative_loss(t: &Trajectory) -> Vec<(f64, f64)> {
 
 /// Adds a series in a strategy's colour (the DP drawn bold).
 fn add(chart: &mut Chart, strategy: &str, name: String, points: Vec<(f64, f64)>) {
-    let mark = if strategy == "dp" {
-        Mark::Bold
-    } else {
-        Mark::Line
-    };
-    chart.add(name, points, mark);
-    if let Some(s) = chart.series.last_mut() {
-        s.color = color_of(strategy);
-    }
+    chart.add_strategy(strategy, name, points, Mark::Line);
 }
 
 /// Strategies in drawing order: the DP first, bold, beneath the others (a
@@ -95,8 +87,8 @@ fn cycle_panels(c: &Cases, model: &Model, cycle: &str) -> Vec<Chart> {
         "Distance [km]",
         "Battery losses [kJ]",
     );
-    // One legend, on the fuel panel (its curves rise from the lower left, so
-    // the upper left is free); the panels share the strategies' colours.
+    // One legend, beside the fuel panel; the panels share the strategies'
+    // colours and the legend's column, so their distance axes line up.
     soc.legend = None;
     fuel.legend = Some(SeriesLabelPosition::UpperLeft);
     loss.legend = None;
@@ -104,6 +96,11 @@ fn cycle_panels(c: &Cases, model: &Model, cycle: &str) -> Vec<Chart> {
     loss.y_from_zero = true;
     for s in drawing_order(c) {
         let Some(t) = c.trajectory(cycle, s) else {
+            // No result: kept in the legend, said as n/a with its status.
+            let name = format!("{s}: n/a ({})", c.status(cycle, s));
+            add(&mut soc, s, name.clone(), Vec::new());
+            add(&mut fuel, s, name.clone(), Vec::new());
+            add(&mut loss, s, name, Vec::new());
             continue;
         };
         let fuel_g = c.row(cycle, s).and_then(|r| r.fuel_corrected_g);
@@ -136,6 +133,11 @@ fn cycle_panels(c: &Cases, model: &Model, cycle: &str) -> Vec<Chart> {
             last.color = RGBColor(160, 160, 160);
         }
     }
+    let width = plot::legend::column_width(fuel.series.iter().map(|s| s.name.as_str()));
+    for ch in [&mut soc, &mut fuel, &mut loss] {
+        ch.legend_column = Some(width);
+    }
+    // The SoC target's line is named in the title.
     vec![soc, fuel, loss]
 }
 
@@ -154,6 +156,12 @@ fn factor_chart(c: &Cases, cycle: &str, s_sustain: Option<f64>) -> Chart {
     order.sort_by_key(|&s| s != "pmp");
     for s in order {
         let Some(t) = c.trajectory(cycle, s) else {
+            add(
+                &mut ch,
+                s,
+                format!("{s}: n/a ({})", c.status(cycle, s)),
+                Vec::new(),
+            );
             continue;
         };
         let d = km(t);
@@ -178,16 +186,12 @@ fn factor_chart(c: &Cases, cycle: &str, s_sustain: Option<f64>) -> Chart {
         add(&mut ch, s, name, pts);
         if let Some(last) = ch.series.last_mut() {
             match s {
-                "pmp" => {
-                    last.mark = Mark::Wide;
-                    last.color = RGBColor(175, 175, 175);
-                }
-                "dp" => last.mark = Mark::Line,
+                "pmp" => last.mark = Mark::Wide,
                 _ => {}
             }
         }
     }
-    if let (Some(v), Some(first)) = (s_sustain, ch.series.first()) {
+    if let (Some(v), Some(first)) = (s_sustain, ch.series.iter().find(|s| !s.points.is_empty())) {
         let x0 = first.points.first().map_or(0.0, |p| p.0);
         let x1 = first.points.last().map_or(1.0, |p| p.0);
         ch.add(
@@ -196,7 +200,8 @@ fn factor_chart(c: &Cases, cycle: &str, s_sustain: Option<f64>) -> Chart {
             Mark::Line,
         );
         if let Some(s) = ch.series.last_mut() {
-            s.color = PALETTE[4];
+            // Not a strategy: a grey reference line.
+            s.color = RGBColor(110, 110, 110);
         }
     }
     ch.y_range = Some((0.0, (hi * 1.05).clamp(1.0, 8.0)));
@@ -213,8 +218,9 @@ pub(in crate::report) fn write<'a>(doc: &mut Doc<'a>, sh: &'a Shared<'a>) {
     md.push_str(
         "SoC, cumulative fuel and accumulated battery losses against distance for every \
          strategy (DP bold, black, drawn beneath the others so that a strategy on its \
-         path — PMP most of all — stays visible; the fuel panel's legend names the \
-         colours of all three); for cycles beyond the electric range also the \
+         path — PMP most of all — stays visible; the legend beside the fuel panel names \
+         the colours of all three, and a strategy without a result is listed there as \
+         n/a with its status); for cycles beyond the electric range also the \
          equivalence factor along the trip.\n\n",
     );
     for cy in c.cycles() {

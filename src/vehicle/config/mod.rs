@@ -23,7 +23,7 @@ pub use battery::BatteryConfig;
 pub use chassis::ChassisConfig;
 pub use control::{ControlConfig, GearChoice};
 pub use engine::EngineConfig;
-pub use factors::FactorsConfig;
+pub use factors::{fingerprint, FactorsConfig, Fingerprint};
 pub use gearbox::GearboxConfig;
 pub use machine::MachineConfig;
 pub use maps::{EfficiencyCurveConfig, MapConfig};
