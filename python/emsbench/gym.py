@@ -71,8 +71,28 @@ from . import _emsbench
 
 OBSERVATIONS: tuple[str, ...] = tuple(_emsbench.EnvCore.observation_names())
 
-_LOW = np.array([0.0, -np.inf, -np.inf, 0.0, 0.0, 0.0, 0.0], dtype=np.float32)
-_HIGH = np.array([np.inf, np.inf, np.inf, 1.0, 1.0, 1.0, np.inf], dtype=np.float32)
+
+
+def _cycle(spec: Any):
+    """A cycle as the command line's ``--cycle``: a built-in name or
+    composition, or a CSV file's path."""
+    from . import Cycle
+
+    text = str(spec)
+    if text.endswith(".csv"):
+        return Cycle.from_csv(text)
+    return Cycle.builtin(text)
+
+
+def _vehicle(spec: Any):
+    """A vehicle as the command line's ``--vehicle``: a library name, or a
+    vehicle file's path."""
+    from . import Vehicle
+
+    text = str(spec)
+    if text.endswith(".toml"):
+        return Vehicle.from_toml(text)
+    return Vehicle.builtin(text)
 
 
 class HybridEmsEnv(gymnasium.Env):
@@ -105,10 +125,10 @@ class HybridEmsEnv(gymnasium.Env):
         choices = list(cycles) if cycles is not None else [cycle]
         if not choices:
             raise ValueError("cycles is empty: give at least one cycle")
-        self._cycles = [c if isinstance(c, Cycle) else Cycle.builtin(c) for c in choices]
+        self._cycles = [c if isinstance(c, Cycle) else _cycle(c) for c in choices]
         if vehicle is None:
             vehicle = Vehicle.builtin()
-        self._vehicle = vehicle if isinstance(vehicle, Vehicle) else Vehicle.builtin(vehicle)
+        self._vehicle = vehicle if isinstance(vehicle, Vehicle) else _vehicle(vehicle)
         self._levels = int(levels)
         self._soc_step = float(soc_step)
         self._cores: dict[int, Any] = {}
@@ -119,7 +139,13 @@ class HybridEmsEnv(gymnasium.Env):
             self._core_for(i)
         self._core = self._cores[0]
         self.action_type = action_type
-        self.observation_space = spaces.Box(_LOW, _HIGH, dtype=np.float32)
+        # Finite bounds: each observation's range over every cycle the
+        # episodes draw from (SoC, engine state and distance fraction in
+        # [0, 1]), so check_env has no infinite bound to warn about.
+        bounds = [core.observation_bounds() for core in self._cores.values()]
+        low = np.min([np.asarray(b[0], dtype=np.float32) for b in bounds], axis=0)
+        high = np.max([np.asarray(b[1], dtype=np.float32) for b in bounds], axis=0)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
         if action_type == "discrete":
             self.action_space = spaces.Discrete(2 * self._levels)
             self._step = self._core.step_discrete

@@ -11,7 +11,9 @@ on-time, ties broken by less chemical power, then by index: the rule of the
 Rust ``ecms-const``. It sends its choice as a continuous action (engine state,
 battery power fraction), which the environment maps back to that candidate.
 
-    python examples/ecms_policy.py [--cycle wltc3b] [--vehicle toyota-prius-like] [--s 2.7]
+    python3 python/examples/ecms_policy.py [--cycle wltc3b] [--vehicle toyota-prius-like] [--s 2.7]
+
+(from the repository's root, with the package installed: `pip install ./python`)
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A random policy on the Discrete environment, scored against the DP optimum:
 the floor any learned policy should clear.
 
-    python examples/random_policy.py [--cycle udds] [--vehicle toyota-prius-like] [--episodes 5]
+    python3 python/examples/random_policy.py [--cycle udds] [--vehicle toyota-prius-like] [--episodes 5]
 """
 
 from __future__ import annotations

@@ -384,11 +384,15 @@ fn cycle_of(obj: &Bound<'_, PyAny>) -> PyResult<Arc<DriveCycle>> {
     if let Ok(c) = obj.cast::<PyCycle>() {
         return Ok(Arc::clone(&c.get().inner));
     }
-    if let Ok(name) = obj.extract::<String>() {
-        return Ok(PyCycle::builtin(&name)?.inner);
+    // As the command line's `--cycle NAME|FILE|COMPOSITION`: a built-in name,
+    // a composition, or a CSV file (a str or an os.PathLike).
+    if let Ok(spec) = obj.extract::<PathBuf>() {
+        let spec = spec.to_string_lossy();
+        let c = cycle::resolve(&spec).map_err(|e| to_py(&e))?;
+        return Ok(Arc::new(c));
     }
     Err(pyo3::exceptions::PyTypeError::new_err(
-        "cycle: give an emsbench.Cycle or the name of a built-in cycle",
+        "cycle: give an emsbench.Cycle, the name of a built-in cycle or a CSV file's path",
     ))
 }
 
@@ -399,11 +403,14 @@ fn model_of(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Arc<Mode
     if let Ok(v) = obj.cast::<PyVehicle>() {
         return Ok(Arc::clone(&v.get().model));
     }
-    if let Ok(name) = obj.extract::<String>() {
-        return Ok(PyVehicle::builtin(py, &name)?.model);
+    // As the command line's `--vehicle FILE|NAME`: a vehicle file (a str or
+    // an os.PathLike), or a library name.
+    if let Ok(path) = obj.extract::<PathBuf>() {
+        let v = library::resolve(&path).map_err(|e| to_py(&e))?;
+        return Ok(PyVehicle::from_vehicle(py, v)?.model);
     }
     Err(pyo3::exceptions::PyTypeError::new_err(
-        "vehicle: give an emsbench.Vehicle or the name of a library vehicle",
+        "vehicle: give an emsbench.Vehicle, the name of a library vehicle or a vehicle file's path",
     ))
 }
 
@@ -1241,6 +1248,30 @@ impl EnvCore {
     #[staticmethod]
     fn observation_names(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
         PyList::new(py, OBSERVATIONS)
+    }
+
+    /// The least and largest value of each observation over the cycle (as
+    /// float32, the observations' type): the Box's bounds, finite, so that
+    /// `check_env` has nothing to warn about and every observation lies in
+    /// them exactly.
+    fn observation_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        let mut lo = vec![0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let mut hi = vec![0.0f32, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0];
+        let mut see = |i: usize, x: f64| {
+            let x = x as f32;
+            lo[i] = lo[i].min(x);
+            hi[i] = hi[i].max(x);
+        };
+        for t in &self.tables {
+            see(0, t.demand.speed_mps);
+            see(1, t.demand.accel_mps2);
+            see(2, t.demand.wheel_power_w);
+            see(6, t.demand.dt_s);
+        }
+        for &v in self.cycle.speed_mps() {
+            see(0, v);
+        }
+        (lo, hi)
     }
 }
 

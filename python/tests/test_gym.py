@@ -19,8 +19,17 @@ from ecms_policy import EcmsPolicy, run_episode  # noqa: E402
 
 @pytest.mark.parametrize("env_id", ["emsbench/HybridEms-v0", "emsbench/HybridEmsContinuous-v0"])
 def test_check_env_passes(env_id):
+    import warnings
+
     env = gymnasium.make(env_id, cycle="udds", vehicle="toyota-prius-like")
-    check_env(env.unwrapped, skip_render_check=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    # Finite observation bounds: nothing about infinite bounds to warn of.
+    messages = [str(w.message) for w in caught]
+    assert not [m for m in messages if "inf" in m.lower() or "bound" in m.lower()], messages
+    low, high = env.observation_space.low, env.observation_space.high
+    assert np.isfinite(low).all() and np.isfinite(high).all()
 
 
 @pytest.mark.parametrize("vehicle,s", [("v60-phev-like", 2.9), ("toyota-prius-like", 2.65), ("bmw-330e-like", 2.7)])

@@ -137,7 +137,8 @@ fn machine_use_panels(c: &Cases, cycle: &str) -> Vec<Chart> {
             for (name, pts, color) in [
                 ("EM ≥ 2 × ICE", em, PALETTE[0]),
                 ("ICE ≥ 2 × EM", ice, PALETTE[3]),
-                ("both (neither twice the other)", both, PALETTE[4]),
+                // "both": neither twice the other (said in the section's text).
+                ("both", both, PALETTE[4]),
             ] {
                 // The counts say it when a class is empty (as "both" usually is:
                 // the machines rarely share the traction power evenly).

@@ -112,7 +112,7 @@ pub fn factor_validation(c: &Cases, cycles: &[&str], s_sustain: Option<f64>) -> 
     let cs_phase = Some(c.soc_target() + TARGET_ACTIVE_TOL);
     for (strategy, below, name) in [
         ("ecms-blended", None, "ecms-blended s(t)"),
-        ("ecms-cdcs", cs_phase, "ecms-cdcs s(t), sustaining phase"),
+        ("ecms-cdcs", cs_phase, "ecms-cdcs s(t) sustaining"),
         ("aecms", None, "aecms s(t)"),
     ] {
         if c.strategies().contains(&strategy) {
@@ -129,7 +129,7 @@ pub fn factor_validation(c: &Cases, cycles: &[&str], s_sustain: Option<f64>) -> 
 /// The equivalence-factor estimates per cycle against PMP's s0.
 fn validation_chart(v: &FactorValidation) -> Chart {
     let mut ch = Chart::new(
-        "Equivalence-factor estimates against PMP's s0 (bars: ± 1 std over the trip)",
+        "Equivalence-factor estimates against PMP's s0 (legend: mean error, ± 1 std over the trip, the bars)",
         "Cycle",
         "s [-]",
     );
@@ -161,9 +161,10 @@ fn validation_chart(v: &FactorValidation) -> Chart {
         ch.add(
             match (e.error_pct, e.spread) {
                 (Some(err), Some(sd)) => {
-                    format!("{} (mean {err:+.1} %, ±{sd:.2} within a trip)", e.name)
+                    // Short enough for the legend beside the plot: mean error, spread.
+                    format!("{}: {err:+.1} %, ±{sd:.2}", e.name)
                 }
-                (Some(err), None) => format!("{} (mean {err:+.1} %)", e.name),
+                (Some(err), None) => format!("{}: {err:+.1} %", e.name),
                 _ => e.name.clone(),
             },
             pts,
