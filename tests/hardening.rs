@@ -85,9 +85,11 @@ fn a_bad_or_unreachable_tolerance_is_one_message_and_writes_nothing() {
     let car = dir.path().join("v60-45ah.toml");
     let toml = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
     assert!(toml.contains("capacity_ah = 31.2"));
+    // The library car's [factors] kept on purpose (no `derived_for`, so no
+    // warning that they were derived for the 31.2 Ah car).
     std::fs::write(
         &car,
-        toml.replace("capacity_ah = 31.2", "capacity_ah = 45.0"),
+        keep_factors(&toml.replace("capacity_ah = 31.2", "capacity_ah = 45.0")),
     )
     .unwrap();
     let msg = fails_with(
@@ -540,7 +542,11 @@ fn command_line_odds_and_ends_end_in_one_line() {
     // A PMP that cannot reach the target says so once.
     let v = dir.path().join("v.toml");
     let text = String::from_utf8(emsbench(&["vehicle"]).stdout).unwrap();
-    std::fs::write(&v, text.replace("soc_final = 0.20", "soc_final = 0.95")).unwrap();
+    std::fs::write(
+        &v,
+        keep_factors(&text.replace("soc_final = 0.20", "soc_final = 0.95")),
+    )
+    .unwrap();
     fails_with(
         &["pmp", "--cycle", "wltc3b", "--vehicle", v.to_str().unwrap()],
         "reaches the SoC target",
@@ -692,4 +698,13 @@ fn a_closed_pipe_ends_the_output_quietly() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{err}");
     assert!(err.is_empty(), "{err}");
+}
+
+/// A vehicle file's text without its `derived_for` line: an edited copy that
+/// keeps the library car's [factors] on purpose, without the warning.
+fn keep_factors(toml: &str) -> String {
+    toml.lines()
+        .filter(|l| !l.trim_start().starts_with("derived_for"))
+        .map(|l| format!("{l}\n"))
+        .collect()
 }
