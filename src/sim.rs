@@ -44,6 +44,12 @@ pub struct StepContext<'a> {
     pub engine_on_for_s: f64,
     /// The step's candidates (demand, gear and controls inside).
     pub table: &'a CandidateTable,
+    /// The engine's temperature at the step's start \[K\] (`None`: the vehicle
+    /// has no thermal model, the engine is warm throughout).
+    pub engine_temp_k: Option<f64>,
+    /// The thermal efficiency coefficient of this step: every candidate's fuel
+    /// is its table fuel over it (1 without a thermal model).
+    pub thermal_coefficient: f64,
     /// The model, for its battery and vehicle parameters.
     pub model: &'a Model,
     /// Trip information.
@@ -63,7 +69,7 @@ impl StepContext<'_> {
     /// from the current engine state \[g\].
     pub fn fuel_with_start_g(&self, i: usize) -> f64 {
         let start = self.table.engine_on[i] && !self.engine_on;
-        self.table.fuel_g[i]
+        self.table.fuel_g[i] / self.thermal_coefficient
             + if start {
                 self.model.vehicle.engine.start_fuel_g
             } else {
@@ -171,6 +177,9 @@ pub struct SimOptions {
     pub estimated_distance_m: Option<f64>,
     /// Overrides the vehicle's initial SoC (the sweep starts mid-window).
     pub soc_init: Option<f64>,
+    /// Overrides the engine's start temperature \[K\] of a vehicle with an
+    /// `[engine.thermal]` model (ignored without one).
+    pub engine_temp_start_k: Option<f64>,
 }
 
 /// One sample of a trajectory: the state at `t_k` and what was applied over step
@@ -203,6 +212,11 @@ pub struct Sample {
     pub lambda: Option<f64>,
     /// Index of the applied candidate.
     pub candidate: usize,
+    /// Engine temperature at `t_k` \[K\] (a vehicle with a thermal model).
+    pub engine_temp_k: Option<f64>,
+    /// The thermal efficiency coefficient over the step (a vehicle with a
+    /// thermal model): the step's fuel is the map's over it.
+    pub thermal_coefficient: Option<f64>,
 }
 
 /// A recorded run.
@@ -418,6 +432,30 @@ pub struct Episode<M, C> {
     points: Vec<OperatingPoint>,
     battery: Vec<BatteryStep>,
     starts: Vec<bool>,
+    /// Engine temperature now \[K\] and the inputs of its next thermal step:
+    /// the last step's fuel and shaft power \[W\] (FASTSim's order: the
+    /// thermal model advances first in a step, on the last step's values).
+    thermal: Option<ThermalState>,
+}
+
+/// The engine-temperature state an [`Episode`] carries.
+#[derive(Debug, Clone, Copy)]
+struct ThermalState {
+    model: crate::vehicle::thermal::EngineThermal,
+    temp_k: f64,
+    fuel_w: f64,
+    shaft_w: f64,
+}
+
+impl ThermalState {
+    /// The temperature and coefficient of step `k` (speed `speed_mps` at its
+    /// start, step length `dt_s`).
+    fn advance(&self, speed_mps: f64, dt_s: f64) -> (f64, f64) {
+        let s = self
+            .model
+            .step(self.temp_k, self.fuel_w, self.shaft_w, speed_mps, dt_s);
+        (s.temp_k, s.coefficient)
+    }
 }
 
 impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
@@ -439,6 +477,12 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
                 })?,
         };
         let n = cycle.steps();
+        let thermal = v.engine.thermal.map(|model| ThermalState {
+            model,
+            temp_k: opts.engine_temp_start_k.unwrap_or(model.temp_start_k),
+            fuel_w: 0.0,
+            shaft_w: 0.0,
+        });
         Ok(Episode {
             model,
             cycle,
@@ -455,6 +499,7 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             points: Vec::with_capacity(n),
             battery: Vec::with_capacity(n),
             starts: Vec::with_capacity(n),
+            thermal,
         })
     }
 
@@ -483,9 +528,24 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
         self.distance_m
     }
 
+    /// Engine temperature now \[K\] (`None` without a thermal model).
+    pub fn engine_temp_k(&self) -> Option<f64> {
+        self.thermal.map(|t| t.temp_k)
+    }
+
+    /// The thermal coefficient of the next step, whose table is `table` (1
+    /// without a thermal model).
+    fn coefficient(&self, table: &CandidateTable) -> f64 {
+        self.thermal.map_or(1.0, |t| {
+            t.advance(self.cycle.speed_mps()[self.k], table.dt_s()).1
+        })
+    }
+
     /// What a strategy sees at the next step, whose candidates are `table`.
     pub fn context<'t>(&'t self, table: &'t CandidateTable) -> StepContext<'t> {
         StepContext {
+            engine_temp_k: self.engine_temp_k(),
+            thermal_coefficient: self.coefficient(table),
             k: self.k,
             time_s: self.cycle.time_s()[self.k],
             distance_m: self.distance_m,
@@ -522,7 +582,15 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
         let v = &self.model.vehicle;
         let k = self.k;
         let step = v.battery.step(self.soc, table.power_w[i], table.dt_s())?;
-        let op = table.operating_point_on(&self.model.powertrain, i);
+        let mut op = table.operating_point_on(&self.model.powertrain, i);
+        let dt = table.dt_s();
+        let thermal = self
+            .thermal
+            .map(|t| (t, t.advance(self.cycle.speed_mps()[k], dt)));
+        if let Some((_, (_, c))) = thermal {
+            op.fuel_gps /= c;
+            op.fuel_w /= c;
+        }
         if let Some(s) = s {
             self.s_sum += s;
             self.s_count += 1;
@@ -542,8 +610,15 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             s,
             lambda,
             candidate: i,
+            engine_temp_k: self.thermal.map(|t| t.temp_k),
+            thermal_coefficient: thermal.map(|(_, (_, c))| c),
         });
-        let dt = table.dt_s();
+        if let Some((mut t, (temp_k, _))) = thermal {
+            t.temp_k = temp_k;
+            t.fuel_w = op.fuel_w;
+            t.shaft_w = op.engine_torque_nm * op.engine_radps;
+            self.thermal = Some(t);
+        }
         self.on_for_s = if op.engine_on {
             self.on_for_s + dt
         } else {
@@ -580,6 +655,8 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             s: None,
             lambda: None,
             candidate: 0,
+            engine_temp_k: self.thermal.map(|t| t.temp_k),
+            thermal_coefficient: None,
         });
         let trajectory = Trajectory {
             samples: self.samples,
@@ -727,7 +804,12 @@ pub fn trajectory_columns(labels: &Labels) -> Vec<String> {
 /// `t_k` (`None` where a column is undefined: `s` and `lambda` of a strategy
 /// without them, the last sample's): what the CSV writes, as numbers.
 pub fn trajectory_table(t: &Trajectory) -> Vec<(String, Vec<Option<f64>>)> {
-    let names = trajectory_columns(&t.labels);
+    let mut names = trajectory_columns(&t.labels);
+    let thermal = t.samples.first().is_some_and(|s| s.engine_temp_k.is_some());
+    if thermal {
+        names.push("engine_temp_k".into());
+        names.push("thermal_coefficient".into());
+    }
     let mut cols: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(t.samples.len()); names.len()];
     let rpm = |w: f64| w / crate::vehicle::RPM;
     let mut row = Vec::with_capacity(names.len());
@@ -763,6 +845,9 @@ pub fn trajectory_table(t: &Trajectory) -> Vec<(String, Vec<Option<f64>>)> {
             }
         }
         row.push(Some(p.friction_brake_w));
+        if thermal {
+            row.extend([s.engine_temp_k, s.thermal_coefficient]);
+        }
         debug_assert_eq!(row.len(), names.len());
         for (c, v) in cols.iter_mut().zip(&row) {
             c.push(*v);

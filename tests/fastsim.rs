@@ -167,12 +167,20 @@ fn the_library_imports_are_what_the_importer_writes() {
         let chem = v * i_d;
         assert!((p / chem - import.battery_efficiency.0).abs() < 1e-9);
     }
-    // The Sonata's thermal models are named as left out.
+    // The Sonata's engine thermal model is imported, its battery's named as
+    // left out; the Prius has none.
     let (_, sonata) = source(SONATA).import(ImportKind::P2).unwrap();
-    assert!(sonata
+    assert!(sonata.thermal.is_some());
+    assert!(!sonata
         .left_out
         .iter()
         .any(|(p, _)| p == "pt_type.HEV.fc.thrml"));
+    assert!(sonata
+        .left_out
+        .iter()
+        .any(|(p, _)| p == "pt_type.HEV.res.thrml"));
+    let (_, prius) = source(PRIUS).import(ImportKind::P2).unwrap();
+    assert!(prius.thermal.is_none());
 }
 
 /// FASTSim's reference row: (vehicle, cycle, fuel energy J, start SoC).

@@ -37,6 +37,11 @@ pub struct Args {
     /// Trip-distance estimate given to the strategy [km] (default: the cycle's own).
     #[arg(long, value_name = "KM")]
     trip_km: Option<f64>,
+    /// The engine's temperature at the start [K] for a vehicle with an
+    /// `[engine.thermal]` model (default: the file's `temp_start_k`; 363 is a
+    /// hot start). Refused for a vehicle without one.
+    #[arg(long, value_name = "K")]
+    engine_temp_start: Option<f64>,
     /// Write the metrics as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -60,8 +65,20 @@ pub fn exec(a: &Args) -> Result<()> {
         "--s is the factor of ecms-const; `{}` takes its factors from --settings",
         a.strategy
     );
+    if let Some(t) = a.engine_temp_start {
+        anyhow::ensure!(
+            vehicle.engine.thermal.is_some(),
+            "--engine-temp-start needs a vehicle with an [engine.thermal] model; `{}` has none (its engine is warm throughout)",
+            vehicle.config.name
+        );
+        anyhow::ensure!(
+            t.is_finite() && (150.0..=1000.0).contains(&t),
+            "--engine-temp-start is a temperature in kelvin between 150 and 1000, got {t}"
+        );
+    }
     let opts = SimOptions {
         estimated_distance_m: a.trip_km.map(|km| km * 1e3),
+        engine_temp_start_k: a.engine_temp_start,
         ..SimOptions::default()
     };
     let model = Model::new(vehicle);

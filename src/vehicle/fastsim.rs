@@ -20,7 +20,9 @@ use std::fmt::Write as _;
 
 use yaml_rust2::{Yaml, YamlLoader};
 
-use super::config::{ChassisConfig, Kind, VehicleConfig};
+use super::config::{
+    ChassisConfig, EngineThermalConfig, Kind, ThermalEfficiencyConfig, VehicleConfig,
+};
 use crate::error::VehicleError;
 
 /// FASTSim 3's default air density [kg/m³].
@@ -29,6 +31,15 @@ pub const FASTSIM_AIR_DENSITY_KGPM3: f64 = 1.172;
 /// FASTSim's default ambient and battery temperature [°C] (295.15 K), where a
 /// temperature-dependent battery efficiency is read.
 pub const FASTSIM_BATTERY_TEMPERATURE_C: f64 = 22.0;
+
+/// FASTSim's ambient temperature \[K\] (its cycles' default `temp_amb_air`,
+/// 22 °C), the engine thermal model's ambient.
+pub const FASTSIM_AMBIENT_K: f64 = 295.15;
+
+/// FASTSim 3's adiabatic flame temperature of petrol burnt at 22 °C \[K\]
+/// (`TE_ADIABATIC_STD`, the `te_adiabatic_kelvin` its files' thermal state
+/// holds at rest); see [`crate::vehicle::thermal`] for why a constant.
+pub const FASTSIM_ADIABATIC_FLAME_K: f64 = 3153.8328742654194;
 
 /// Nominal battery voltage of an import \[V\]. FASTSim's battery has an energy
 /// and no voltage; with the resistance and current limits derived in power
@@ -111,6 +122,8 @@ pub struct Import {
     pub battery_efficiency_source: String,
     /// Auxiliary load \[W\] (`pwr_aux_base_watts`).
     pub aux_w: f64,
+    /// The engine's thermal model (`fc.thrml.FuelConverterThermal`), if any.
+    pub thermal: Option<EngineThermalConfig>,
     /// What the file holds and the import leaves out, by path and why.
     pub left_out: Vec<(String, &'static str)>,
 }
@@ -463,14 +476,23 @@ impl FastsimFile {
         let c_rate = battery_power_w / (battery_energy_j / 3600.0);
         let (battery_efficiency, battery_efficiency_source) =
             self.battery_efficiency(&at("res.eff_interp"), c_rate)?;
+        let thermal = self.engine_thermal(&at("fc.thrml"))?;
         let mut left_out = Vec::new();
         for (path, why) in [
-            (at("fc.thrml"), "the engine's thermal model (a cold start's lower efficiency and forced engine-on): emsbench's engine is warm throughout"),
-            (at("res.thrml"), "the battery's thermal model: its efficiency is read at 22 °C"),
+            (
+                at("res.thrml"),
+                "the battery's thermal model: its efficiency is read at 22 °C",
+            ),
             ("cabin".to_string(), "the cabin's thermal model"),
-            ("hvac".to_string(), "the HVAC load beyond pwr_aux_base_watts"),
+            (
+                "hvac".to_string(),
+                "the HVAC load beyond pwr_aux_base_watts",
+            ),
         ] {
-            if self.get(&path).is_some_and(|y| y.as_str() != Some("None") && !y.is_null()) {
+            if self
+                .get(&path)
+                .is_some_and(|y| y.as_str() != Some("None") && !y.is_null())
+            {
                 left_out.push((path, why));
             }
         }
@@ -503,7 +525,119 @@ impl FastsimFile {
             battery_efficiency,
             battery_efficiency_source,
             aux_w,
+            thermal,
         })
+    }
+
+    /// The engine's thermal model at `path` (`fc.thrml`): `None` for `None`
+    /// or a missing one; a `FuelConverterThermal` read field by field, each
+    /// error naming its YAML path.
+    pub fn engine_thermal(&self, path: &str) -> Result<Option<EngineThermalConfig>, VehicleError> {
+        let Some(y) = self.get(path) else {
+            return Ok(None);
+        };
+        if y.is_null() || y.as_str() == Some("None") {
+            return Ok(None);
+        }
+        if y["FuelConverterThermal"].is_badvalue() {
+            return Err(self.invalid(
+                path,
+                format!("{y:?}: only `None` or a `FuelConverterThermal` engine thermal model can be imported"),
+            ));
+        }
+        let p = format!("{path}.FuelConverterThermal");
+        let at = |s: &str| format!("{p}.{s}");
+        let num = |s: &str| self.number(&at(s));
+        let positive = |s: &str| -> Result<f64, VehicleError> {
+            let x = num(s)?;
+            if x > 0.0 {
+                Ok(x)
+            } else {
+                Err(self.invalid(&at(s), format!("{x} must be > 0")))
+            }
+        };
+        let non_negative = |s: &str| -> Result<f64, VehicleError> {
+            let x = num(s)?;
+            if x >= 0.0 {
+                Ok(x)
+            } else {
+                Err(self.invalid(&at(s), format!("{x} must be ≥ 0")))
+            }
+        };
+        let max_frac = num("max_frac_from_comb")?;
+        if !(0.0..=1.0).contains(&max_frac) {
+            return Err(self.invalid(
+                &at("max_frac_from_comb"),
+                format!("{max_frac} is not a fraction in [0, 1]"),
+            ));
+        }
+        // FASTSim's defaults where the thermostat fields are null: 85 °C, 5 K.
+        let tstat_k = match self.get(&at("tstat_te_sto_kelvin")) {
+            Some(y) if !y.is_null() => num("tstat_te_sto_kelvin")?,
+            _ => 358.15,
+        };
+        if tstat_k <= FASTSIM_AMBIENT_K {
+            return Err(self.invalid(
+                &at("tstat_te_sto_kelvin"),
+                format!("the thermostat opens at {tstat_k} K, not above FASTSim's ambient {FASTSIM_AMBIENT_K} K"),
+            ));
+        }
+        let tstat_delta = match self.get(&at("tstat_te_delta_kelvin")) {
+            Some(y) if !y.is_null() => positive("tstat_te_delta_kelvin")?,
+            _ => 5.0,
+        };
+        let radiator = num("radiator_effectiveness")?;
+        if radiator < 1.0 {
+            return Err(self.invalid(
+                &at("radiator_effectiveness"),
+                format!("{radiator} must be ≥ 1 (FASTSim: the ratio of active to passive heat rejection)"),
+            ));
+        }
+        let model = self.node(&at("fc_eff_model"))?;
+        let efficiency = if !model["Exponential"].is_badvalue() {
+            let m = |s: &str| format!("{p}.fc_eff_model.Exponential.{s}");
+            let lag = self.number(&m("lag"))?;
+            if lag <= 0.0 {
+                return Err(self.invalid(&m("lag"), format!("{lag} must be > 0")));
+            }
+            ThermalEfficiencyConfig::Exponential {
+                offset_k: self.number(&m("offset"))?,
+                lag_k: lag,
+                minimum: self.number(&m("minimum"))?,
+            }
+        } else if !model["Linear"].is_badvalue() {
+            let m = |s: &str| format!("{p}.fc_eff_model.Linear.{s}");
+            ThermalEfficiencyConfig::Linear {
+                offset: self.number(&m("offset"))?,
+                slope_per_k: self.number(&m("slope_per_kelvin"))?,
+                minimum: self.number(&m("minimum"))?,
+            }
+        } else {
+            return Err(self.invalid(
+                &at("fc_eff_model"),
+                format!("{model:?}: FASTSim's efficiency models are Exponential and Linear"),
+            ));
+        };
+        let start = match self.get(&at("state.temperature_kelvin")) {
+            Some(y) if !y.is_null() => num("state.temperature_kelvin")?,
+            _ => FASTSIM_AMBIENT_K,
+        };
+        Ok(Some(EngineThermalConfig {
+            heat_capacitance_j_per_k: positive("heat_capacitance_joules_per_kelvin")?,
+            length_for_convection_m: positive("length_for_convection_meters")?,
+            htc_to_amb_stop_w_per_m2k: non_negative(
+                "htc_to_amb_stop_watts_per_square_meter_kelvin",
+            )?,
+            conductance_from_comb_w_per_k: non_negative("conductance_from_comb_watts_per_kelvin")?,
+            max_frac_from_comb: max_frac,
+            tstat_start_open_k: tstat_k,
+            tstat_delta_k: tstat_delta,
+            radiator_effectiveness: radiator,
+            adiabatic_flame_temp_k: FASTSIM_ADIABATIC_FLAME_K,
+            ambient_k: FASTSIM_AMBIENT_K,
+            temp_start_k: start,
+            efficiency,
+        }))
     }
 
     /// The vehicle file of this car in the layout `kind` (TOML with comments
@@ -675,6 +809,30 @@ impl Import {
             "# {pt}.fc.pwr_idle_fuel_watts.\nidle_fuel_kw = {:?}",
             self.idle_fuel_w / 1e3
         );
+        if let Some(th) = &self.thermal {
+            let f = format!("{pt}.fc.thrml.FuelConverterThermal");
+            let _ = writeln!(w, "\n[engine.thermal]\n# {f}: FASTSim's lumped engine temperature (src/vehicle/thermal.rs\n# gives the equations); its coefficient multiplies the efficiency above.");
+            let _ = writeln!(w, "# heat_capacitance_joules_per_kelvin, length_for_convection_meters,\n# htc_to_amb_stop_watts_per_square_meter_kelvin, conductance_from_comb_watts_per_kelvin,\n# max_frac_from_comb, tstat_te_sto_kelvin, tstat_te_delta_kelvin, radiator_effectiveness.");
+            let _ = writeln!(w, "heat_capacitance_j_per_k = {:?}\nlength_for_convection_m = {:?}\nhtc_to_amb_stop_w_per_m2k = {:?}\nconductance_from_comb_w_per_k = {:?}\nmax_frac_from_comb = {:?}\ntstat_start_open_k = {:?}\ntstat_delta_k = {:?}\nradiator_effectiveness = {:?}", th.heat_capacitance_j_per_k, th.length_for_convection_m, th.htc_to_amb_stop_w_per_m2k, th.conductance_from_comb_w_per_k, th.max_frac_from_comb, th.tstat_start_open_k, th.tstat_delta_k, th.radiator_effectiveness);
+            let _ = writeln!(w, "# FASTSim's adiabatic flame temperature of petrol at 22 °C (constant here: it\n# enters only a bound that never binds) and its default ambient, 22 °C.\nadiabatic_flame_temp_k = {:?}\nambient_k = {:?}", th.adiabatic_flame_temp_k, th.ambient_k);
+            let _ = writeln!(w, "# {f}.state.temperature_kelvin: the start (`--engine-temp-start K` overrides).\ntemp_start_k = {:?}", th.temp_start_k);
+            match th.efficiency {
+                ThermalEfficiencyConfig::Exponential {
+                    offset_k,
+                    lag_k,
+                    minimum,
+                } => {
+                    let _ = writeln!(w, "\n[engine.thermal.efficiency]\n# {f}.fc_eff_model.Exponential: c(T) = max(minimum, 1 − exp(−(T − offset)/lag)).\nmodel = \"exponential\"\noffset_k = {offset_k:?}\nlag_k = {lag_k:?}\nminimum = {minimum:?}");
+                }
+                ThermalEfficiencyConfig::Linear {
+                    offset,
+                    slope_per_k,
+                    minimum,
+                } => {
+                    let _ = writeln!(w, "\n[engine.thermal.efficiency]\n# {f}.fc_eff_model.Linear: c(T) = max(minimum, min(1, offset + slope·T)).\nmodel = \"linear\"\noffset = {offset:?}\nslope_per_k = {slope_per_k:?}\nminimum = {minimum:?}");
+                }
+            }
+        }
 
         let motor_curve = |w: &mut String, peak_kw: f64, what: &str| {
             let _ = writeln!(w, "\n[{what}.efficiency_curve]\n# {pt}.em.eff_interp_achieved: data.grid × {peak_kw} kW, data.values; the same\n# efficiency motoring (P/η drawn) and generating (P·η delivered).");

@@ -18,12 +18,14 @@ mod config;
 pub mod fastsim;
 pub mod library;
 pub mod table;
+pub mod thermal;
 
 pub use battery::{current_a, Battery, BatteryLimit, BatteryStep, BatteryWeights};
 pub use config::{
     BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig, EngineConfig,
-    FactorsConfig, GearChoice, GearboxConfig, GensetConfig, Kind, MachineConfig, MapConfig,
-    PlanetaryConfig, PowertrainConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
+    EngineThermalConfig, FactorsConfig, GearChoice, GearboxConfig, GensetConfig, Kind,
+    MachineConfig, MapConfig, PlanetaryConfig, PowertrainConfig, ThermalEfficiencyConfig,
+    VehicleConfig, DEFAULT_VEHICLE_TOML,
 };
 
 /// A vehicle's equivalence factors (see [`FactorsConfig`]).
@@ -52,6 +54,8 @@ pub struct Engine {
     pub lhv_j_per_g: f64,
     /// Fuel density [g/L].
     pub density_g_per_l: f64,
+    /// The lumped thermal model (`[engine.thermal]`); `None`: warm throughout.
+    pub thermal: Option<thermal::EngineThermal>,
 }
 
 impl Engine {
@@ -344,6 +348,7 @@ impl Vehicle {
             start_fuel_g: e.start_fuel_g,
             lhv_j_per_g,
             density_g_per_l: e.fuel_density_kg_per_l * 1e3,
+            thermal: e.thermal.as_ref().map(thermal::EngineThermal::from_config),
         };
         let b = &config.battery;
         let battery = Battery {

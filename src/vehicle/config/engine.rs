@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::maps::{EfficiencyCurveConfig, MapConfig};
+use super::thermal::EngineThermalConfig;
 use super::validator::{Validator, MAX_SPEED_RPM, MAX_TORQUE_NM};
 use crate::error::VehicleError;
 
@@ -45,6 +46,10 @@ pub struct EngineConfig {
     /// Measured fuel rate [g/s] over speed × torque; overrides the Willans model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fuel_map: Option<MapConfig>,
+    /// FASTSim 3's lumped engine-temperature model (`[engine.thermal]`):
+    /// without it the engine is warm throughout.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<EngineThermalConfig>,
 }
 
 impl EngineConfig {
@@ -165,6 +170,9 @@ impl EngineConfig {
             if let Some(x) = value {
                 v.non_negative(field, *x)?;
             }
+        }
+        if let Some(t) = &self.thermal {
+            t.validate(v)?;
         }
         v.positive("engine.fuel_lhv_mj_per_kg", self.fuel_lhv_mj_per_kg)?;
         v.positive("engine.fuel_density_kg_per_l", self.fuel_density_kg_per_l)?;

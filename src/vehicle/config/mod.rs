@@ -17,6 +17,7 @@ mod maps;
 mod powertrain;
 #[cfg(test)]
 mod tests;
+mod thermal;
 mod validator;
 
 pub use battery::BatteryConfig;
@@ -28,6 +29,7 @@ pub use gearbox::GearboxConfig;
 pub use machine::MachineConfig;
 pub use maps::{EfficiencyCurveConfig, MapConfig};
 pub use powertrain::{ClutchConfig, GensetConfig, Kind, PlanetaryConfig, PowertrainConfig};
+pub use thermal::{EngineThermalConfig, ThermalEfficiencyConfig};
 
 use serde::{Deserialize, Serialize};
 
