@@ -1,0 +1,142 @@
+#!/usr/bin/env python3
+"""FASTSim 3.1.0 as the peer of the imported cars (issue 30).
+
+Runs FASTSim itself (`pip install fastsim==3.1.0`; scripts/fastsim-peer/run.sh
+makes the venv) on both bundled files (vehicles/fastsim/) over the cycles the
+parity table asks for, cold (the file's engine start temperature) and hot
+(363 K, the Sonata only: the Prius file has no engine thermal model), with
+FASTSim's own controller and SoC balancing (`SimDrive.run()`), and writes one
+row per run: fuel energy, start and end SoC, distance, and whether FASTSim
+completed the cycle. A second CSV per Sonata run holds FASTSim's per-step
+engine history (fuel power, shaft power, achieved speed, temperature,
+efficiency coefficient) for the replay of emsbench's thermal model.
+
+The cycles are emsbench's own samples (time_s, speed_mps), written by
+`emsbench simulate --csv` (so both simulators drive the same trace).
+
+    run_fastsim.py EMSBENCH_BIN OUT_DIR
+"""
+import csv
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import fastsim as fsim
+
+ROOT = Path(__file__).resolve().parents[2]
+CARS = {
+    "2016_TOYOTA_Prius_Two": ROOT / "vehicles/fastsim/2016_TOYOTA_Prius_Two.yaml",
+    "2021_Hyundai_Sonata_Hybrid_Blue_thrml": ROOT
+    / "vehicles/fastsim/2021_Hyundai_Sonata_Hybrid_Blue_thrml.yaml",
+}
+CYCLES = ["udds", "hwfet", "us06", "wltc3b", "artemis-urban", "nedc"]
+HOT_K = 363.0
+
+
+def cycle_samples(exe, name):
+    """emsbench's samples of a cycle: (time_s, speed_mps)."""
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "t.csv"
+        subprocess.run(
+            [exe, "simulate", "--cycle", name, "--csv", str(out)],
+            check=True,
+            capture_output=True,
+        )
+        rows = list(csv.DictReader(out.open()))
+    return [float(r["time_s"]) for r in rows], [float(r["speed_mps"]) for r in rows]
+
+
+def vehicle(path, temp_k):
+    """The FASTSim vehicle, its engine (if it has a thermal model) started at temp_k."""
+    d = fsim.Vehicle.from_file(str(path)).to_dict()
+    fc = d["pt_type"]["HEV"]["fc"]
+    thrml = fc.get("thrml")
+    if isinstance(thrml, dict) and "FuelConverterThermal" in thrml:
+        # Keep the engine's thermal history (FASTSim saves none by default).
+        thrml["FuelConverterThermal"]["save_interval"] = 1
+    if isinstance(thrml, dict) and "FuelConverterThermal" in thrml and temp_k is not None:
+        st = thrml["FuelConverterThermal"]["state"]
+        st["temperature_kelvin"] = temp_k
+    return fsim.Vehicle.from_dict(d)
+
+
+def has_thermal(path):
+    d = fsim.Vehicle.from_file(str(path)).to_dict()
+    t = d["pt_type"]["HEV"]["fc"].get("thrml")
+    return isinstance(t, dict) and "FuelConverterThermal" in t
+
+
+def main():
+    exe, out_dir = sys.argv[1], Path(sys.argv[2])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for cyc_name in CYCLES:
+        t, v = cycle_samples(exe, cyc_name)
+        for car, path in CARS.items():
+            starts = [("cold", None), ("hot", HOT_K)] if has_thermal(path) else [("cold", None)]
+            for start, temp_k in starts:
+                veh = vehicle(path, temp_k)
+                cyc = fsim.Cycle.from_dict(
+                    {"time_seconds": t, "speed_meters_per_second": v, "name": cyc_name}
+                )
+                sd = fsim.SimDrive(veh, cyc)
+                row = {"vehicle": car, "cycle": cyc_name, "start": start}
+                try:
+                    sd.run()
+                except Exception as e:  # FASTSim refuses a trace it cannot follow
+                    row.update(completed=0, message=str(e).splitlines()[0][:200])
+                    rows.append(row)
+                    continue
+                d = sd.to_dict()
+                hev = d["veh"]["pt_type"]["HEV"]
+                fc_h = hev["fc"]["history"]
+                res_h = hev["res"]["history"]
+                vs = d["veh"]["history"]
+                row.update(
+                    completed=1,
+                    message="",
+                    fuel_energy_j=hev["fc"]["state"]["energy_fuel_joules"],
+                    soc_start=res_h["soc"][0],
+                    soc_end=res_h["soc"][-1],
+                    distance_m=vs["dist_meters"][-1],
+                    distance_cycle_m=sum(
+                        0.5 * (v[k] + v[k + 1]) * (t[k + 1] - t[k]) for k in range(len(t) - 1)
+                    ),
+                    temp_end_k="",
+                )
+                thrml = hev["fc"].get("thrml")
+                if isinstance(thrml, dict) and "FuelConverterThermal" in thrml:
+                    th = thrml["FuelConverterThermal"]["history"]
+                    row["temp_end_k"] = th["temperature_kelvin"][-1]
+                    with (out_dir / f"history-{car}-{cyc_name}-{start}.csv").open("w") as f:
+                        w = csv.writer(f)
+                        w.writerow(
+                            ["time_s", "fuel_w", "shaft_w", "speed_ach_mps", "temp_k", "eff_coeff"]
+                        )
+                        for k in range(len(fc_h["pwr_fuel_watts"])):
+                            w.writerow(
+                                [
+                                    vs["time_seconds"][k],
+                                    fc_h["pwr_fuel_watts"][k],
+                                    fc_h["pwr_prop_watts"][k] + fc_h["pwr_aux_watts"][k],
+                                    vs["speed_ach_meters_per_second"][k],
+                                    th["temperature_kelvin"][k],
+                                    th["eff_coeff"][k],
+                                ]
+                            )
+                rows.append(row)
+                print(row, flush=True)
+    cols = [
+        "vehicle", "cycle", "start", "completed", "fuel_energy_j", "soc_start", "soc_end",
+        "distance_m", "distance_cycle_m", "temp_end_k", "message",
+    ]
+    with (out_dir / "fastsim-runs.csv").open("w") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({c: r.get(c, "") for c in cols})
+
+
+if __name__ == "__main__":
+    main()
