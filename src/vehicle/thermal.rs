@@ -30,7 +30,7 @@
 
 use super::config::{EngineThermalConfig, ThermalEfficiencyConfig};
 
-/// Air at FASTSim's standard elevation (180 m): pressure [Pa] of the standard
+/// Air at FASTSim's standard elevation (180 m): pressure \[Pa\] of the standard
 /// atmosphere there, `101 290·((288.19 − 0.00649·180)/288.08)^5.256`.
 fn standard_pressure_pa() -> f64 {
     let t: f64 = 15.04 - 0.00649 * 180.0 + 273.15;
@@ -331,8 +331,8 @@ mod tests {
     fn at_ambient_with_no_fuel_nothing_moves() {
         let th = sonata();
         let s = th.step(295.15, 0.0, 0.0, 10.0, 1.0);
-        assert_eq!(s.temp_k, 295.15);
-        assert_eq!(s.heat_to_ambient_w, 0.0);
+        assert!((s.temp_k - 295.15).abs() < 1e-12);
+        assert!(s.heat_to_ambient_w.abs() < 1e-12);
     }
 
     #[test]
@@ -350,7 +350,7 @@ mod tests {
         assert!(open > 50.0 * closed);
         // Moving with the thermostat closed: no convection (FASTSim scales the
         // moving coefficient by the opening).
-        assert_eq!(th.heat_to_ambient_w(340.0, 20.0), 0.0);
+        assert!(th.heat_to_ambient_w(340.0, 20.0).abs() < 1e-12);
         assert!(th.heat_to_ambient_w(370.0, 20.0) > 0.0);
     }
 
@@ -362,8 +362,8 @@ mod tests {
             slope_per_k: 0.008,
             minimum: 0.2,
         };
-        assert_eq!(th.coefficient_at(250.0), 0.2);
+        assert!((th.coefficient_at(250.0) - 0.2).abs() < 1e-12);
         assert!((th.coefficient_at(350.0) - 0.8).abs() < 1e-12);
-        assert_eq!(th.coefficient_at(400.0), 1.0);
+        assert!((th.coefficient_at(400.0) - 1.0).abs() < 1e-12);
     }
 }
