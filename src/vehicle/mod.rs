@@ -22,10 +22,10 @@ pub mod thermal;
 
 pub use battery::{current_a, Battery, BatteryLimit, BatteryStep, BatteryWeights};
 pub use config::{
-    BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig, EngineConfig,
-    EngineThermalConfig, FactorsConfig, GearChoice, GearboxConfig, GensetConfig, Kind,
-    MachineConfig, MapConfig, PlanetaryConfig, PowertrainConfig, ThermalEfficiencyConfig,
-    VehicleConfig, DEFAULT_VEHICLE_TOML,
+    fingerprint, BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig,
+    EngineConfig, EngineThermalConfig, FactorsConfig, Fingerprint, GearChoice, GearboxConfig,
+    GensetConfig, Kind, MachineConfig, MapConfig, PlanetaryConfig, PowertrainConfig,
+    ThermalEfficiencyConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
 };
 
 /// A vehicle's equivalence factors (see [`FactorsConfig`]).

@@ -5,10 +5,10 @@
 
 use std::fmt::Write as _;
 
-use plotters::prelude::{SeriesLabelPosition, BLACK};
+use plotters::prelude::{RGBColor, SeriesLabelPosition, BLACK};
 use serde::Serialize;
 
-use crate::plot::{self, Chart, Mark, PALETTE};
+use crate::plot::{self, Chart, Mark};
 use crate::report::cases::Cases;
 use crate::report::context::{Doc, Shared};
 use crate::report::markdown::{chart_path, f, image, md_escape, signed, table};
@@ -112,7 +112,7 @@ pub fn factor_validation(c: &Cases, cycles: &[&str], s_sustain: Option<f64>) -> 
     let cs_phase = Some(c.soc_target() + TARGET_ACTIVE_TOL);
     for (strategy, below, name) in [
         ("ecms-blended", None, "ecms-blended s(t)"),
-        ("ecms-cdcs", cs_phase, "ecms-cdcs s(t), sustaining phase"),
+        ("ecms-cdcs", cs_phase, "ecms-cdcs s(t) sustaining"),
         ("aecms", None, "aecms s(t)"),
     ] {
         if c.strategies().contains(&strategy) {
@@ -129,7 +129,7 @@ pub fn factor_validation(c: &Cases, cycles: &[&str], s_sustain: Option<f64>) -> 
 /// The equivalence-factor estimates per cycle against PMP's s0.
 fn validation_chart(v: &FactorValidation) -> Chart {
     let mut ch = Chart::new(
-        "Equivalence-factor estimates against PMP's s0 (bars: ± 1 std over the trip)",
+        "Equivalence-factor estimates against PMP's s0 (legend: mean error, ± 1 std over the trip, the bars)",
         "Cycle",
         "s [-]",
     );
@@ -145,7 +145,7 @@ fn validation_chart(v: &FactorValidation) -> Chart {
         Mark::Bold,
     );
     if let Some(s) = ch.series.last_mut() {
-        s.color = BLACK;
+        s.color = plot::strategy_color("pmp");
     }
     // Each estimate a little to the side of the cycle's slot, with its spread
     // over the trip (± one standard deviation) as a bar.
@@ -161,20 +161,28 @@ fn validation_chart(v: &FactorValidation) -> Chart {
         ch.add(
             match (e.error_pct, e.spread) {
                 (Some(err), Some(sd)) => {
-                    format!("{} (mean {err:+.1} %, ±{sd:.2} within a trip)", e.name)
+                    // Short enough for the legend beside the plot: mean error, spread.
+                    format!("{}: {err:+.1} %, ±{sd:.2}", e.name)
                 }
-                (Some(err), None) => format!("{} (mean {err:+.1} %)", e.name),
+                (Some(err), None) => format!("{}: {err:+.1} %", e.name),
                 _ => e.name.clone(),
             },
             pts,
             Mark::Points,
         );
         if let Some(s) = ch.series.last_mut() {
-            s.color = PALETTE[k % PALETTE.len()];
+            // Each strategy in its colour; the DP's co-state black, the
+            // sweep's s_sustain (not a strategy) grey.
+            let first = e.name.split_whitespace().next().unwrap_or("");
+            s.color = match first {
+                "DP" => BLACK,
+                "sweep" => RGBColor(110, 110, 110),
+                other => plot::strategy_color(other),
+            };
             s.spread = spread;
         }
     }
-    // Head room above the points for the legend.
+    // The legend is beside the plot: a small margin only.
     let (lo, hi) = ch
         .series
         .iter()
@@ -189,7 +197,7 @@ fn validation_chart(v: &FactorValidation) -> Chart {
         });
     if lo.is_finite() {
         let span = (hi - lo).max(0.1);
-        ch.y_range = Some((lo - 0.05 * span, hi + 0.45 * span));
+        ch.y_range = Some((lo - 0.05 * span, hi + 0.05 * span));
     }
     ch.legend = Some(SeriesLabelPosition::UpperRight);
     ch
