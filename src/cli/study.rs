@@ -124,9 +124,10 @@ pub fn exec(a: Args) -> Result<()> {
                 let m = study::merge(std::slice::from_ref(&out))?;
                 let charts = study::write_merged(&m, Some(&s), &out)?;
                 println!(
-                    "{} cases, {} charts → {}",
+                    "{} cases, {} chart{} → {}",
                     m.rows().count(),
                     charts.len(),
+                    if charts.len() == 1 { "" } else { "s" },
                     out.join("report.md").display()
                 );
             } else {

@@ -213,6 +213,7 @@ pub fn write_report(
                 fuel.x_names = Some(values.clone());
                 gap.x_names = Some(values.clone());
             }
+            let mut any_gap = false;
             for s in &strategies {
                 let pts = |k: usize| -> Vec<(f64, f64)> {
                     values
@@ -231,10 +232,25 @@ pub fn write_report(
                 // Every strategy in its colour of every chart, the DP bold black.
                 fuel.add_strategy(s, s.clone(), pts(0), Mark::LinePoints);
                 if s != "dp" {
+                    any_gap |= !pts(1).is_empty();
                     gap.add_strategy(s, s.clone(), pts(1), Mark::LinePoints);
                 }
             }
-            for (chart, kind) in [(&fuel, "fuel"), (&gap, "gap")] {
+            // A gap chart without a single point would be an empty frame: say
+            // why instead (the grams are in the table).
+            let mut drawn = vec![(&fuel, "fuel")];
+            if any_gap {
+                drawn.push((&gap, "gap"));
+            } else {
+                let _ = writeln!(
+                    md,
+                    "No gap chart: at no value of `{axis}` is a gap scored in per cent (the DP \
+                     burns less than {} g over the cycles, or misses its SoC target); the gaps \
+                     in grams are in the table above.\n",
+                    MIN_DP_FUEL_G
+                );
+            }
+            for (chart, kind) in drawn {
                 let name = format!("{}-{}-{kind}.png", stem(vehicle), stem(axis));
                 plot::line_chart(chart, &out.join(&name)).map_err(|e| err(e.to_string()))?;
                 let _ = writeln!(md, "![{kind} against {axis}]({name})\n");

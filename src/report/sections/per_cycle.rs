@@ -185,9 +185,8 @@ fn factor_chart(c: &Cases, cycle: &str, s_sustain: Option<f64>) -> Chart {
         };
         add(&mut ch, s, name, pts);
         if let Some(last) = ch.series.last_mut() {
-            match s {
-                "pmp" => last.mark = Mark::Wide,
-                _ => {}
+            if s == "pmp" {
+                last.mark = Mark::Wide;
             }
         }
     }
