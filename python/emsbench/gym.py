@@ -145,6 +145,12 @@ class HybridEmsEnv(gymnasium.Env):
         bounds = [core.observation_bounds() for core in self._cores.values()]
         low = np.min([np.asarray(b[0], dtype=np.float32) for b in bounds], axis=0)
         high = np.max([np.asarray(b[1], dtype=np.float32) for b in bounds], axis=0)
+        # A quantity constant over every cycle (no acceleration on a
+        # constant-speed cycle) would give an empty range, which Gymnasium
+        # warns about: such a range is widened by one unit on each side.
+        flat = high <= low
+        low = np.where(flat, low - 1.0, low).astype(np.float32)
+        high = np.where(flat, high + 1.0, high).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         if action_type == "discrete":
             self.action_space = spaces.Discrete(2 * self._levels)
