@@ -92,6 +92,15 @@ pub fn exec(a: &Args) -> Result<()> {
         (None, Some(spec)) => {
             let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
             check_soc_step(&model, settings.soc_step)?;
+            if model.vehicle.engine.thermal.is_some() {
+                // The temperature is the simulator's state, not yet the DP's.
+                eprintln!(
+                    "note: this car has an engine thermal model: the DP optimises the warm map's \
+                     fuel (the temperature is not a DP state yet) and its path is replayed through \
+                     the temperature; the bracket runs from the warm engine's lower bound (it holds \
+                     for the car: a cold engine only burns more) to the replayed fuel"
+                );
+            }
             let cycle = load_cycle(spec)?;
             bar = progress::steps_bar(cycle.steps(), "dp backward");
             let progress = |done: usize| bar.set_position(done as u64);

@@ -136,6 +136,22 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
          them, and the run exits with status 2. Machine, vehicle and settings: `run.json`; every \
          figure below: `summary.csv`, `trajectories/`.\n\n",
     );
+    if let Some(t) = &r.model.vehicle.engine.thermal {
+        // The temperature is a state of the simulator but not (yet) of the
+        // DP: say what the reference is on such a car.
+        let _ = writeln!(
+            md,
+            "**This car has an engine thermal model** (`[engine.thermal]`, start {:.1} K): the \
+             simulator carries the engine's temperature and divides each step's fuel by its \
+             efficiency coefficient, for every strategy. The DP does not carry the temperature \
+             yet (issue 31): it optimises the warm map's fuel and its path is then replayed \
+             through the temperature, so here the DP row is a good feasible path, not the \
+             optimum of the car — a strategy may end a little below it. Its lower bound, \
+             proven for the warm engine, still holds (a cold engine only burns more), so a \
+             strategy below that bound is still a defect.\n",
+            t.temp_start_k
+        );
+    }
 
     let averages = sections::gap::write(&mut doc, &sh);
     sections::convex::write(&mut doc, &sh);

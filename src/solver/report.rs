@@ -214,6 +214,20 @@ impl DpReport {
             r.engine_starts = Some(m.engine_starts);
             r.ev_share = Some(m.ev_share);
             r.charge_depleting_km = m.charge_depleting_km;
+            // The bracket runs from the bound to the fuel reported, the
+            // replay's: where the simulator burns more than the DP's model
+            // (an engine thermal model outside the DP's state) the path's own
+            // figure would understate it.
+            if let (Some(l), true) = (r.lower_bound_g, optimal) {
+                if m.fuel_g > sol.fuel_g {
+                    let b = m.fuel_g - l;
+                    r.bracket_g = Some(b);
+                    r.bracket_pct = (l > 0.0).then(|| 100.0 * b / l);
+                    r.certified = cert
+                        .and_then(|c| c.tolerance)
+                        .is_some_and(|t| b <= t.allowed_g(l));
+                }
+            }
         }
         Some(r)
     }
