@@ -55,7 +55,7 @@ pub fn titled<'a>(area: &Area<'a>, title: &str) -> Result<Area<'a>, DrawError> {
         .map_err(|e| DrawError(e.to_string()))
 }
 
-/// The width of a legend column that holds `names` [px].
+/// The width of a legend column that holds `names` \[px\].
 pub fn column_width<'n>(names: impl IntoIterator<Item = &'n str>) -> u32 {
     let widest = names
         .into_iter()

@@ -130,7 +130,7 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
     /// Categorical x axis: x = 0, 1, … are labelled with these names.
     pub x_names: Option<Vec<String>>,
-    /// The legend column's width [px] (reserved even without a legend, so
+    /// The legend column's width \[px\] (reserved even without a legend, so
     /// that stacked panels' axes line up); `None`: as wide as the legend.
     pub legend_column: Option<u32>,
 }
