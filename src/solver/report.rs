@@ -219,14 +219,12 @@ impl DpReport {
             // (an engine thermal model outside the DP's state) the path's own
             // figure would understate it.
             if let (Some(l), true) = (r.lower_bound_g, optimal) {
-                if m.fuel_g > sol.fuel_g {
-                    let b = m.fuel_g - l;
-                    r.bracket_g = Some(b);
-                    r.bracket_pct = (l > 0.0).then(|| 100.0 * b / l);
-                    r.certified = cert
-                        .and_then(|c| c.tolerance)
-                        .is_some_and(|t| b <= t.allowed_g(l));
-                }
+                let b = m.fuel_g - l;
+                r.bracket_g = Some(b);
+                r.bracket_pct = (l > 0.0).then(|| 100.0 * b / l);
+                r.certified = cert
+                    .and_then(|c| c.tolerance)
+                    .is_some_and(|t| b <= t.allowed_g(l));
             }
         }
         Some(r)
