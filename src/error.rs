@@ -128,6 +128,10 @@ pub enum CycleError {
         /// Time on the previous row.
         previous_s: f64,
     },
+    /// The cycle generator cannot fit or generate (no source, a source that
+    /// never moves, a duration out of range).
+    #[error("cycle generator: {0}")]
+    Generator(String),
     /// A time or speed beyond what any drive cycle has.
     #[error("{file}:{line}: {what} {value} is beyond {limit} (a cycle's times are within 1e9 s, its speeds below 150 m/s = 540 km/h)")]
     OutOfRange {

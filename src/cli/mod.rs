@@ -9,6 +9,8 @@ pub mod bench_history;
 pub mod common;
 pub mod convex;
 pub mod cycles;
+pub mod cycles_generate;
+pub mod cycles_validate;
 pub mod dp;
 pub mod exit;
 pub mod export;

@@ -5,9 +5,14 @@
 //! with `dt = t_{k+1} − t_k`, mean speed `v = (v_k + v_{k+1})/2`, acceleration
 //! `a = (v_{k+1} − v_k)/dt` and grade `(θ_k + θ_{k+1})/2`. Distance is `Σ v·dt`
 //! (the trapezoid rule on the samples). Non-uniform `dt` is supported throughout.
+//!
+//! [`synth`] generates cycles like given ones (a Markov chain over speed ×
+//! acceleration); [`stats`] holds the statistics they are validated on.
 
 mod builtin;
 mod load;
+pub mod stats;
+pub mod synth;
 
 pub use builtin::{builtin, builtin_names, nedc, trip_names, TripSpec, TRIPS};
 pub use load::{load_csv, parse_csv};
