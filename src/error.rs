@@ -283,6 +283,19 @@ pub enum SimError {
         /// Which limit binds.
         reason: String,
     },
+    /// The strategy could not decide (an external controller that crashed,
+    /// hung or answered what is not a candidate).
+    #[error("step {step} (t = {time_s:.1} s): strategy `{strategy}` failed: {reason}")]
+    StrategyFailed {
+        /// Step index.
+        step: usize,
+        /// Start time of the step.
+        time_s: f64,
+        /// Strategy name.
+        strategy: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// The vehicle has no equivalence factors to price the final SoC with.
     #[error("vehicle `{vehicle}` has no equivalence factors: add a [factors] section (`emsbench sweep --cycle nedc --vehicle FILE` gives them) or derive them with `analysis::vehicle_factors`")]
     NoFactors {

@@ -90,8 +90,14 @@ pub trait Strategy: Send {
     /// Called once before the first step.
     fn reset(&mut self, trip: &TripInfo);
     /// The candidate to apply at this step, or `None` when no candidate keeps the
-    /// battery within its limits.
+    /// battery within its limits (or the strategy failed: [`Strategy::failure`]).
     fn decide(&mut self, ctx: &StepContext) -> Option<usize>;
+    /// Why the last `decide` returned `None` when it was not the battery: a
+    /// controller in another process that crashed, hung or answered garbage.
+    /// The simulation then stops with [`SimError::StrategyFailed`].
+    fn failure(&self) -> Option<String> {
+        None
+    }
     /// The equivalence factor `s` the strategy used at its last decision, if it
     /// has one (ECMS); recorded in the trajectory.
     fn equivalence_factor(&self) -> Option<f64> {
@@ -391,7 +397,15 @@ fn run(
         let ctx = episode.context(table);
         let i = strategy
             .decide(&ctx)
-            .ok_or_else(|| episode.infeasible(&ctx))?;
+            .ok_or_else(|| match strategy.failure() {
+                Some(reason) => SimError::StrategyFailed {
+                    step: k,
+                    time_s: cycle.time_s()[k],
+                    strategy: strategy.name().to_string(),
+                    reason,
+                },
+                None => episode.infeasible(&ctx),
+            })?;
         let s = strategy.equivalence_factor();
         let lambda = strategy.costate();
         let soc = episode.soc();

@@ -2,12 +2,14 @@
 //! builds one by name.
 
 mod ecms;
+mod external;
 mod rule_cdcs;
 
 pub use ecms::{
     blended_reference, min_equivalent_fuel, tangent_feedback, Ecms, EcmsMode, EcmsSettings,
     Restriction,
 };
+pub use external::{External, ExternalSettings, PROTOCOL_VERSION};
 pub use rule_cdcs::{RuleCdcs, RuleCdcsSettings};
 
 use serde::{Deserialize, Serialize};
