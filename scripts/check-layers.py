@@ -42,7 +42,7 @@ LAYERS = [
     ["convex"],
     ["run"],
     ["report"],
-    ["results", "bench", "suite"],
+    ["results", "bench", "suite", "score"],
     ["study"],
 ]
 LEVEL = {m: i for i, layer in enumerate(LAYERS) for m in layer}

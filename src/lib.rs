@@ -41,6 +41,8 @@
 //! - [`results`], [`bench`](mod@bench), [`suite`]: a run's results directory; the
 //!   nightly benchmarks' history and the DP scaling study; a whole run over
 //!   several vehicles (what `emsbench run` and Python's `emsbench.run()` call);
+//! - [`score`]: a controller (a strategy, or a process of any language)
+//!   scored on a held-out test set drawn from a seed, against the DP;
 //! - [`study`]: design studies over vehicle × parameter × cycle × strategy
 //!   grids, sharded and merged.
 //!
@@ -70,6 +72,7 @@ pub mod powertrain;
 pub mod report;
 pub mod results;
 pub mod run;
+pub mod score;
 pub mod sim;
 pub mod solver;
 pub mod strategy;

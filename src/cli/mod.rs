@@ -19,6 +19,7 @@ pub mod pmp;
 pub mod progress;
 pub mod run;
 pub mod scaling;
+pub mod score;
 pub mod settings;
 pub mod simulate;
 pub mod study;
@@ -32,6 +33,7 @@ use clap::Subcommand;
 #[derive(Subcommand)]
 pub enum Command {
     Run(run::Args),
+    Score(score::Args),
     Cycles(cycles::Args),
     Vehicle(vehicle::Args),
     Vehicles(vehicles::Args),
@@ -55,6 +57,7 @@ pub fn exec(command: Command) -> anyhow::Result<()> {
     emsbench::solver::dp::Kernel::from_env()?;
     match command {
         Command::Run(a) => run::exec(&a),
+        Command::Score(a) => score::exec(&a),
         Command::Cycles(a) => cycles::exec(&a),
         Command::Vehicle(a) => vehicle::exec(a),
         Command::Vehicles(a) => vehicles::exec(&a),
