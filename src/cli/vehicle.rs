@@ -120,6 +120,9 @@ fn template(kind: Kind) -> &'static library::Entry {
         Kind::P2 => "bmw-330e-like",
         Kind::Series => "bmw-i3-rex-like",
         Kind::PowerSplit => "toyota-prius-like",
+        // No library car of its own: the imports (`vehicle import --kind
+        // fastsim`) are its files; the Prius import documents FASTSim's fields.
+        Kind::Fastsim => "toyota-prius-fastsim",
     };
     library::entry(name).expect("every layout has a library template")
 }
@@ -144,7 +147,7 @@ fn import(fastsim: &Path, kind: Option<&str>, out: Option<&Path>) -> Result<()> 
             .with_context(|| format!("unknown --kind `{k}`; the kinds:\n{}", ImportKind::list()))?,
     };
     let (text, import) = file.import(kind)?;
-    for (path, why) in &import.left_out {
+    for (path, why) in import.left_out_of(kind) {
         eprintln!("note: not imported: `{path}`: {why}");
     }
     match out {

@@ -18,15 +18,19 @@
 //!   motor, the battery taking the difference;
 //! - [`power_split`]: Toyota's THS-II, engine, generator and the ring gear with
 //!   the motor joined by one planetary gear set, engine speed and torque the
-//!   controls.
+//!   controls;
+//! - [`fastsim`]: FASTSim 3's own power-based HEV, engine and motor power
+//!   through one transmission efficiency, the battery by its efficiency.
 
 mod demand;
+pub mod fastsim;
 pub mod p2;
 pub mod power_split;
 pub mod series;
 pub mod through_the_road;
 
 pub use demand::{Demand, Mode};
+pub use fastsim::Fastsim;
 pub use p2::P2;
 pub use power_split::PowerSplit;
 pub use series::Series;
@@ -183,6 +187,8 @@ pub enum StepData {
     Series(series::Step),
     /// A power-split step.
     PowerSplit(power_split::Step),
+    /// A FASTSim-layout step.
+    Fastsim(fastsim::Step),
 }
 
 impl Default for StepData {
@@ -198,6 +204,7 @@ impl StepData {
             StepData::P2(s) => s.heap_bytes(),
             StepData::Series(s) => s.heap_bytes(),
             StepData::PowerSplit(s) => s.heap_bytes(),
+            StepData::Fastsim(s) => s.heap_bytes(),
         }
     }
 }
@@ -261,6 +268,7 @@ impl CandidateTable {
             (StepData::PowerSplit(s), Powertrain::PowerSplit(p)) => {
                 p.evaluate(s, c.engine_on, i1, i2)
             }
+            (StepData::Fastsim(s), Powertrain::Fastsim(p)) => p.evaluate(s, c.engine_on, i1, i2),
             _ => panic!("a candidate table expanded on another powertrain than its own"),
         };
         op.expect("candidates in the table are feasible")
@@ -309,6 +317,8 @@ pub enum Powertrain {
     Series(Series),
     /// Power-split.
     PowerSplit(PowerSplit),
+    /// FASTSim's power-based HEV.
+    Fastsim(Fastsim),
 }
 
 impl Powertrain {
@@ -319,6 +329,7 @@ impl Powertrain {
             Kind::P2 => Powertrain::P2(P2::from_config(c)),
             Kind::Series => Powertrain::Series(Series::from_config(c, engine)),
             Kind::PowerSplit => Powertrain::PowerSplit(PowerSplit::from_config(c, engine)),
+            Kind::Fastsim => Powertrain::Fastsim(Fastsim::from_config(c)),
         }
     }
 
@@ -329,6 +340,7 @@ impl Powertrain {
             Powertrain::P2(_) => Kind::P2,
             Powertrain::Series(_) => Kind::Series,
             Powertrain::PowerSplit(_) => Kind::PowerSplit,
+            Powertrain::Fastsim(_) => Kind::Fastsim,
         }
     }
 
@@ -350,6 +362,7 @@ impl Powertrain {
             Powertrain::P2(p) => p.fill(v, table),
             Powertrain::Series(p) => p.fill(v, table),
             Powertrain::PowerSplit(p) => p.fill(v, table),
+            Powertrain::Fastsim(p) => p.fill(v, table),
         };
         match available {
             None => Ok(()),
@@ -378,6 +391,11 @@ impl Powertrain {
             Powertrain::PowerSplit(_) => Labels {
                 controls: ["engine_load", "regen"],
                 machines: ["mg2", "mg1"],
+                wheels: ["wheel_w", ""],
+            },
+            Powertrain::Fastsim(_) => Labels {
+                controls: ["engine_or_motor_w", "regen"],
+                machines: ["motor", "battery_eff"],
                 wheels: ["wheel_w", ""],
             },
         }

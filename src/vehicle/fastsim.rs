@@ -21,7 +21,7 @@ use std::fmt::Write as _;
 use yaml_rust2::{Yaml, YamlLoader};
 
 use super::config::{
-    ChassisConfig, EngineThermalConfig, Kind, ThermalEfficiencyConfig, VehicleConfig,
+    ChassisConfig, EngineThermalConfig, Kind, RgwdbConfig, ThermalEfficiencyConfig, VehicleConfig,
 };
 use crate::error::VehicleError;
 
@@ -65,19 +65,23 @@ pub enum ImportKind {
     /// Power-split (THS-II): the planetary, MG1 and MG2's gearing from the
     /// 2016 Toyota Prius's published figures.
     PowerSplit,
+    /// FASTSim 3's own power-based HEV abstraction, with its controller's
+    /// parameters (`fastsim-rgwdb`).
+    Fastsim,
 }
 
 impl ImportKind {
     /// Every kind an import can take, with its `--kind` name and what it
     /// means: the one list the command line's help and its refusal read (a
     /// new kind is added here and in the `match`es below).
-    pub const ALL: [ImportKind; 2] = [ImportKind::P2, ImportKind::PowerSplit];
+    pub const ALL: [ImportKind; 3] = [ImportKind::P2, ImportKind::PowerSplit, ImportKind::Fastsim];
 
     /// Its `--kind` name.
     pub fn name(self) -> &'static str {
         match self {
             ImportKind::P2 => "p2",
             ImportKind::PowerSplit => "power-split",
+            ImportKind::Fastsim => "fastsim",
         }
     }
 
@@ -91,6 +95,11 @@ impl ImportKind {
             ImportKind::PowerSplit => {
                 "power-split (THS-II): the planetary, MG1 and MG2's gearing from the 2016 \
                  Toyota Prius's published figures (for Toyota and Lexus hybrids)"
+            }
+            ImportKind::Fastsim => {
+                "FASTSim's own power-based HEV: engine and motor power through one \
+                 transmission efficiency at any speed, FASTSim's battery efficiency, \
+                 engine ramp and controller (`--strategy fastsim-rgwdb`): parity with FASTSim"
             }
         }
     }
@@ -114,6 +123,7 @@ impl ImportKind {
         match self {
             ImportKind::P2 => Kind::P2,
             ImportKind::PowerSplit => Kind::PowerSplit,
+            ImportKind::Fastsim => Kind::Fastsim,
         }
     }
 }
@@ -167,6 +177,16 @@ pub struct Import {
     pub thermal: Option<EngineThermalConfig>,
     /// What the file holds and the import leaves out, by path and why.
     pub left_out: Vec<(String, &'static str)>,
+    /// The battery's rating \[W\] (`res.pwr_out_max_watts`).
+    pub battery_max_w: f64,
+    /// The battery's efficiency against C-rate (`res.eff_interp`), and how it
+    /// was read.
+    pub battery_curve: (Vec<f64>, Vec<f64>, String),
+    /// The engine's ramp \[s\] and its floor \[W\] (`fc.pwr_ramp_lag_seconds`,
+    /// `fc.pwr_out_max_init_watts`), if the file has them.
+    pub engine_ramp: Option<(f64, f64)>,
+    /// FASTSim's controller (`pt_cntrl.RGWDB`), if the file's is one.
+    pub controller: Option<RgwdbConfig>,
 }
 
 /// A parsed FASTSim vehicle file.
@@ -360,6 +380,24 @@ impl FastsimFile {
     /// `Constant`, `CRate` (one axis) or `CRateTemperature` (at
     /// [`FASTSIM_BATTERY_TEMPERATURE_C`]), linear and clamped as FASTSim does.
     fn battery_efficiency(&self, path: &str, c: f64) -> Result<((f64, f64), String), VehicleError> {
+        let (rates, values, how) = self.battery_curve(path)?;
+        if rates.len() == 1 {
+            return Ok(((values[0], values[0]), how));
+        }
+        let lerp = |x: f64| {
+            let (i, f) = super::table::locate(&rates, x);
+            values[i] + f * (values[i + 1] - values[i])
+        };
+        Ok((
+            (lerp(c), lerp(-c)),
+            format!("{how} at ±{c:.2} C (clamped to its grid as FASTSim does)"),
+        ))
+    }
+
+    /// The battery's efficiency against C-rate (1/h), as FASTSim reads it:
+    /// `Constant` (one point), `CRate` (one axis) or `CRateTemperature` (at
+    /// [`FASTSIM_BATTERY_TEMPERATURE_C`]); with how it was read.
+    pub fn battery_curve(&self, path: &str) -> Result<(Vec<f64>, Vec<f64>, String), VehicleError> {
         let y = self.node(path)?;
         // Linear, clamped at the grid's ends (FASTSim's `Clamp`).
         let lerp = |xs: &[f64], ys: &[f64], x: f64| {
@@ -380,9 +418,9 @@ impl FastsimFile {
                 None => Ok(()),
             }
         };
-        let (eff, how) = if !y["Constant"].is_badvalue() {
+        let (rates, eff, how) = if !y["Constant"].is_badvalue() {
             let e = self.number(&format!("{path}.Constant"))?;
-            ((e, e), format!("{path}.Constant {e}"))
+            (vec![0.0], vec![e], format!("{path}.Constant {e}"))
         } else if !y["CRateTemperature"].is_badvalue() {
             let p = format!("{path}.CRateTemperature");
             let grid_path = format!("{p}.data.grid");
@@ -427,8 +465,9 @@ impl FastsimFile {
                 })
                 .collect::<Result<_, _>>()?;
             (
-                (lerp(&rates, &at_temp, c), lerp(&rates, &at_temp, -c)),
-                format!("{p} at ±{c:.2} C and {FASTSIM_BATTERY_TEMPERATURE_C} °C (clamped to its grid as FASTSim does)"),
+                rates,
+                at_temp,
+                format!("{p} at {FASTSIM_BATTERY_TEMPERATURE_C} °C"),
             )
         } else if !y["CRate"].is_badvalue() {
             let p = format!("{path}.CRate");
@@ -447,22 +486,19 @@ impl FastsimFile {
                     format!("{} values for {} C-rates", values.len(), rates.len()),
                 ));
             }
-            (
-                (lerp(&rates, &values, c), lerp(&rates, &values, -c)),
-                format!("{p} at ±{c:.2} C"),
-            )
+            (rates, values, p)
         } else {
             return Err(self.invalid(
                 path,
                 format!("{y:?}: only Constant, CRate and CRateTemperature battery efficiencies can be imported"),
             ));
         };
-        for e in [eff.0, eff.1] {
+        for &e in &eff {
             if !(e > 0.0 && e <= 1.0) {
                 return Err(self.invalid(path, format!("{e} is not an efficiency in (0, 1]")));
             }
         }
-        Ok((eff, how))
+        Ok((rates, eff, how))
     }
 
     /// Reads everything an import needs (see the module documentation).
@@ -518,6 +554,30 @@ impl FastsimFile {
         let (battery_efficiency, battery_efficiency_source) =
             self.battery_efficiency(&at("res.eff_interp"), c_rate)?;
         let thermal = self.engine_thermal(&at("fc.thrml"))?;
+        let battery_curve = self.battery_curve(&at("res.eff_interp"))?;
+        let engine_ramp = match self.get(&at("fc.pwr_ramp_lag_seconds")) {
+            None => None,
+            Some(_) => {
+                let lag = positive(&at("fc.pwr_ramp_lag_seconds"))?;
+                let init = self.number(&at("fc.pwr_out_max_init_watts"))?;
+                if !(0.0..=engine_peak_w).contains(&init) {
+                    return Err(self.invalid(
+                        &at("fc.pwr_out_max_init_watts"),
+                        format!("{init} must lie in 0 … fc.pwr_out_max_watts ({engine_peak_w})"),
+                    ));
+                }
+                // FASTSim: an initial limit of 0 is a tenth of the peak.
+                Some((
+                    lag,
+                    if init == 0.0 {
+                        engine_peak_w / 10.0
+                    } else {
+                        init
+                    },
+                ))
+            }
+        };
+        let controller = self.rgwdb(&at("pt_cntrl"))?;
         let mut left_out = Vec::new();
         for (path, why) in [
             (
@@ -550,6 +610,10 @@ impl FastsimFile {
             ));
         }
         Ok(Import {
+            battery_max_w: res_max_w,
+            battery_curve,
+            engine_ramp,
+            controller,
             left_out,
             name,
             hybrid,
@@ -568,6 +632,67 @@ impl FastsimFile {
             aux_w,
             thermal,
         })
+    }
+
+    /// FASTSim's controller at `path` (`pt_cntrl`): its `RGWDB` parameters,
+    /// FASTSim's defaults (`RESGreedyWithDynamicBuffers::init`) for the ones
+    /// left `~`; `None` without one or for another controller.
+    pub fn rgwdb(&self, path: &str) -> Result<Option<RgwdbConfig>, VehicleError> {
+        let Some(y) = self.get(path) else {
+            return Ok(None);
+        };
+        if y["RGWDB"].is_badvalue() {
+            return Ok(None);
+        }
+        let p = format!("{path}.RGWDB");
+        const MPH: f64 = 0.44704;
+        let opt = |s: &str| -> Result<Option<f64>, VehicleError> {
+            let q = format!("{p}.{s}");
+            match self.get(&q) {
+                None => Ok(None),
+                Some(y) if y.is_null() => Ok(None),
+                Some(_) => {
+                    let x = self.number(&q)?;
+                    if x < 0.0 {
+                        return Err(self.invalid(&q, format!("{x} must be ≥ 0")));
+                    }
+                    Ok(Some(x))
+                }
+            }
+        };
+        let disch = opt("speed_soc_disch_buffer_meters_per_second")?.unwrap_or(50.0 * MPH);
+        let frac = opt("frac_pwr_demand_fc_forced_on")?.unwrap_or(0.75);
+        if frac > 1.0 {
+            return Err(self.invalid(
+                &format!("{p}.frac_pwr_demand_fc_forced_on"),
+                format!("{frac} is a share of the rated power: it must lie in 0 … 1"),
+            ));
+        }
+        let temp_on = opt("temp_fc_forced_on_kelvin")?;
+        let temp_off = opt("temp_fc_allowed_off_kelvin")?;
+        if temp_on.is_some() != temp_off.is_some() {
+            return Err(self.invalid(
+                &format!("{p}.temp_fc_forced_on_kelvin"),
+                "FASTSim needs both temp_fc_forced_on_kelvin and temp_fc_allowed_off_kelvin, or neither".into(),
+            ));
+        }
+        Ok(Some(RgwdbConfig {
+            speed_soc_disch_buffer_mps: disch,
+            speed_soc_disch_buffer_coeff: opt("speed_soc_disch_buffer_coeff")?.unwrap_or(1.0),
+            speed_soc_fc_on_buffer_mps: opt("speed_soc_fc_on_buffer_meters_per_second")?
+                .unwrap_or(1.2 * disch),
+            speed_soc_fc_on_buffer_coeff: opt("speed_soc_fc_on_buffer_coeff")?.unwrap_or(1.0),
+            speed_soc_regen_buffer_mps: opt("speed_soc_regen_buffer_meters_per_second")?
+                .unwrap_or(30.0 * MPH),
+            speed_soc_regen_buffer_coeff: opt("speed_soc_regen_buffer_coeff")?.unwrap_or(1.0),
+            fc_min_time_on_s: opt("fc_min_time_on_seconds")?.unwrap_or(5.0),
+            speed_fc_forced_on_mps: opt("speed_fc_forced_on_meters_per_second")?
+                .unwrap_or(75.0 * MPH),
+            frac_pwr_demand_fc_forced_on: frac,
+            frac_of_most_eff_pwr_to_run_fc: opt("frac_of_most_eff_pwr_to_run_fc")?.unwrap_or(1.0),
+            temp_fc_forced_on_k: temp_on,
+            temp_fc_allowed_off_k: temp_off,
+        }))
     }
 
     /// The engine's thermal model at `path` (`fc.thrml`): `None` for `None`
@@ -783,6 +908,19 @@ impl Import {
         )
     }
 
+    /// What an import of `kind` leaves out of the file (the fastsim kind
+    /// carries the controller and the engine's ramp).
+    pub fn left_out_of(&self, kind: ImportKind) -> Vec<&(String, &'static str)> {
+        self.left_out
+            .iter()
+            .filter(|(path, _)| {
+                kind != ImportKind::Fastsim
+                    || !(path.ends_with("pwr_ramp_lag_seconds")
+                        || (path.ends_with("pt_cntrl") && self.controller.is_some()))
+            })
+            .collect()
+    }
+
     /// The vehicle file, in layout `kind`, imported from `file`.
     pub fn to_toml(&self, file: &str, kind: ImportKind) -> String {
         let pt = format!("pt_type.{}", self.hybrid);
@@ -803,9 +941,10 @@ impl Import {
         let w = &mut t;
         let kind_name = kind.kind().as_str();
         let _ = writeln!(w, "# emsbench vehicle file imported from the FASTSim 3 vehicle file\n# {file}\n# (`emsbench vehicle import --fastsim FILE --kind {kind_name}`; FASTSim is NREL's,\n# Apache-2.0). Every value names the YAML path it comes from; what FASTSim does\n# not describe is marked ASSUMED, with the reason: edit those for your car.\n# docs/fastsim-import.md explains every mapping.");
-        if !self.left_out.is_empty() {
+        let left_out = self.left_out_of(kind);
+        if !left_out.is_empty() {
             let _ = writeln!(w, "#\n# Not represented (left out of the import):");
-            for (path, why) in &self.left_out {
+            for (path, why) in left_out {
                 let _ = writeln!(w, "# - {path}: {why};");
             }
         }
@@ -822,7 +961,9 @@ impl Import {
         );
         let _ = writeln!(w, "# 1 + chassis.num_wheels × chassis.wheel_inertia_kilogram_square_meters / r² / mass\n# (FASTSim counts the wheels' inertia only).\nrotating_mass_factor = {:?}", c.rotating_mass_factor);
         let _ = writeln!(w, "# chassis.drag_coef, chassis.frontal_area_square_meters, chassis.wheel_rr_coef,\n# chassis.wheel_radius_meters.\ndrag_coefficient = {:?}\nfrontal_area_m2 = {:?}\nrolling_resistance = {:?}\nwheel_radius_m = {:?}", c.drag_coefficient, c.frontal_area_m2, c.rolling_resistance, c.wheel_radius_m);
-        let _ = writeln!(w, "# chassis.drive_axle_weight_frac as the driven axle's share of the braking.\ndriven_axle_brake_share = {:?}", c.driven_axle_brake_share.unwrap_or(0.6));
+        if kind != ImportKind::Fastsim {
+            let _ = writeln!(w, "# chassis.drive_axle_weight_frac as the driven axle's share of the braking.\ndriven_axle_brake_share = {:?}", c.driven_axle_brake_share.unwrap_or(0.6));
+        }
         let _ = writeln!(w, "# FASTSim 3's default air density (not in the file).\nair_density_kgpm3 = {FASTSIM_AIR_DENSITY_KGPM3:?}\ngravity_mps2 = 9.81");
 
         let _ = writeln!(w, "\n[engine]\n# FASTSim's engine is power-based: its efficiency depends on output power\n# only ({pt}.fc.eff_interp_from_pwr_out, below), at any speed.\n# ASSUMED (FASTSim has no engine speeds): idle {idle} rpm, max {max} rpm, a flat\n# torque of {t_flat:.1} Nm up to {rated} rpm where it reaches the peak power\n# {pt}.fc.pwr_out_max_watts = {engine_kw} kW, constant power above.");
@@ -909,18 +1050,52 @@ impl Import {
                 let _ = writeln!(w, "gear_ratio = 1.0\ntransmission_efficiency = 1.0\nmax_torque_nm = 40.0\nmax_power_kw = 23.0\nmax_speed_rpm = 17000.0\nmap_speed_step_rpm = 200.0\nmap_torque_step_nm = 0.5");
                 motor_curve(w, 23.0, "generator");
             }
+            ImportKind::Fastsim => {
+                let _ = writeln!(w, "\n[motor]\n# {pt}.em.pwr_out_max_watts = {motor_kw} kW. FASTSim's machine is power-based: its\n# speed and torque fields are not used by the fastsim layout (ASSUMED, as for the p2\n# import, so the file reads like the others).");
+                let t_motor = round(self.motor_peak_w / (IMPORT_MOTOR_BASE_RPM * super::RPM), 6);
+                let _ = writeln!(w, "gear_ratio = 1.0\ntransmission_efficiency = 1.0\nmax_torque_nm = {t_motor:?}\nmax_power_kw = {motor_kw:?}\nmax_speed_rpm = 7000.0\nmap_speed_step_rpm = 100.0\nmap_torque_step_nm = 2.0");
+                motor_curve(w, motor_kw, "motor");
+                let (rates, effs, how) = &self.battery_curve;
+                let _ = writeln!(w, "\n[fastsim]\n# FASTSim's own powertrain (docs/fastsim-import.md names each equation).\n# {pt}.transmission.eff_interp: P_in = P_wheel/η driving, P_wheel·η braking.\ntransmission_efficiency = {:?}", self.transmission_efficiency);
+                let _ = writeln!(w, "# {pt}.res.pwr_out_max_watts, {pt}.res.energy_capacity_joules.\nbattery_power_max_kw = {:?}\nbattery_energy_j = {:?}", self.battery_max_w / 1e3, self.battery_energy_j);
+                let _ = writeln!(w, "# {how}: efficiency against C-rate = P/(E in Wh),\n# chemical power P/η discharging, P·η charging.\nbattery_c_rate = {}\nbattery_efficiency = {}", list(rates.iter().copied()), list(effs.iter().copied()));
+                let (lag, init) = self
+                    .engine_ramp
+                    .unwrap_or((f64::MIN_POSITIVE, self.engine_peak_w));
+                let _ = writeln!(w, "# {pt}.fc.pwr_ramp_lag_seconds, {pt}.fc.pwr_out_max_init_watts: the engine's\n# output may rise by P_max/lag per second (the causal strategies' limit).\nengine_ramp_lag_s = {lag:?}\nengine_power_init_kw = {:?}", init / 1e3);
+                let _ = writeln!(w, "# The engine's output levels with the engine on (plus the controller's\n# operating point): the candidates every strategy and the DP choose from.\nengine_power_step_kw = {:?}", round(engine_kw / 200.0, 3));
+                if let Some(k) = &self.controller {
+                    let _ = writeln!(w, "\n[fastsim.controller]\n# {pt}.pt_cntrl.RGWDB (RESGreedyWithDynamicBuffers), FASTSim's defaults where ~;\n# run by `--strategy fastsim-rgwdb`.");
+                    let _ = writeln!(w, "speed_soc_disch_buffer_mps = {:?}\nspeed_soc_disch_buffer_coeff = {:?}\nspeed_soc_fc_on_buffer_mps = {:?}\nspeed_soc_fc_on_buffer_coeff = {:?}\nspeed_soc_regen_buffer_mps = {:?}\nspeed_soc_regen_buffer_coeff = {:?}\nfc_min_time_on_s = {:?}\nspeed_fc_forced_on_mps = {:?}\nfrac_pwr_demand_fc_forced_on = {:?}\nfrac_of_most_eff_pwr_to_run_fc = {:?}", k.speed_soc_disch_buffer_mps, k.speed_soc_disch_buffer_coeff, k.speed_soc_fc_on_buffer_mps, k.speed_soc_fc_on_buffer_coeff, k.speed_soc_regen_buffer_mps, k.speed_soc_regen_buffer_coeff, k.fc_min_time_on_s, k.speed_fc_forced_on_mps, k.frac_pwr_demand_fc_forced_on, k.frac_of_most_eff_pwr_to_run_fc);
+                    if let (Some(on), Some(off)) = (k.temp_fc_forced_on_k, k.temp_fc_allowed_off_k)
+                    {
+                        let _ = writeln!(
+                            w,
+                            "temp_fc_forced_on_k = {on:?}\ntemp_fc_allowed_off_k = {off:?}"
+                        );
+                    }
+                }
+            }
         }
-        let _ = writeln!(w, "\n[battery]\n# {pt}.res.energy_capacity_joules = {:.3} MJ ({:.3} kWh). FASTSim's battery has no\n# voltage: ASSUMED flat {v} V (with the resistances and limits below set in\n# power, the voltage changes no result).", self.battery_energy_j / 1e6, self.battery_energy_j / 3.6e6);
-        let _ = writeln!(
-            w,
-            "capacity_ah = {:?}\nsoc_breakpoints = [0.0, 1.0]\nvoc_v = [{v:?}, {v:?}]",
-            round(ah, 9)
-        );
-        let _ = writeln!(w, "# FASTSim's efficiency (here {}:\n# {:.4} discharging, {:.4} charging) as equivalent resistances that lose what\n# FASTSim loses at {:.1} kW: the lesser of {pt}.res.pwr_out_max_watts and the\n# motor's draw at its peak plus the auxiliaries. Below that power these lose\n# less than FASTSim (the loss grows with the square of the current, not in\n# proportion to power). The current limits give that power.", self.battery_efficiency_source, self.battery_efficiency.0, self.battery_efficiency.1, self.battery_power_w / 1e3);
-        let _ = writeln!(w, "r_discharge_ohm = [{0:?}, {0:?}]\nr_charge_ohm = [{1:?}, {1:?}]\ncurrent_max_discharge_a = {2:?}\ncurrent_max_charge_a = {3:?}", round(r_d, 6), round(r_c, 6), round(i_d, 6), round(i_c, 6));
-        let _ = writeln!(w, "# {pt}.res.min_soc, {pt}.res.max_soc. A hybrid without a plug sustains its\n# charge: start at the window's middle, end there or above.\nsoc_min = {lo:?}\nsoc_max = {hi:?}\nsoc_init = {soc0:?}\nsoc_final = {soc0:?}");
-        let _ = writeln!(w, "# pwr_aux_base_watts (FASTSim draws it from the battery, AuxOnResPriority).\naux_power_w = {:?}", self.aux_w);
-        let _ = writeln!(w, "\n[control]\nregen_levels = 5");
+        if kind == ImportKind::Fastsim {
+            self.fastsim_battery(w, &pt);
+        } else {
+            let _ = writeln!(w, "\n[battery]\n# {pt}.res.energy_capacity_joules = {:.3} MJ ({:.3} kWh). FASTSim's battery has no\n# voltage: ASSUMED flat {v} V (with the resistances and limits below set in\n# power, the voltage changes no result).", self.battery_energy_j / 1e6, self.battery_energy_j / 3.6e6);
+            let _ = writeln!(
+                w,
+                "capacity_ah = {:?}\nsoc_breakpoints = [0.0, 1.0]\nvoc_v = [{v:?}, {v:?}]",
+                round(ah, 9)
+            );
+            let _ = writeln!(w, "# FASTSim's efficiency (here {}:\n# {:.4} discharging, {:.4} charging) as equivalent resistances that lose what\n# FASTSim loses at {:.1} kW: the lesser of {pt}.res.pwr_out_max_watts and the\n# motor's draw at its peak plus the auxiliaries. Below that power these lose\n# less than FASTSim (the loss grows with the square of the current, not in\n# proportion to power). The current limits give that power.", self.battery_efficiency_source, self.battery_efficiency.0, self.battery_efficiency.1, self.battery_power_w / 1e3);
+            let _ = writeln!(w, "r_discharge_ohm = [{0:?}, {0:?}]\nr_charge_ohm = [{1:?}, {1:?}]\ncurrent_max_discharge_a = {2:?}\ncurrent_max_charge_a = {3:?}", round(r_d, 6), round(r_c, 6), round(i_d, 6), round(i_c, 6));
+            let _ = writeln!(w, "# {pt}.res.min_soc, {pt}.res.max_soc. A hybrid without a plug sustains its\n# charge: start at the window's middle, end there or above.\nsoc_min = {lo:?}\nsoc_max = {hi:?}\nsoc_init = {soc0:?}\nsoc_final = {soc0:?}");
+            let _ = writeln!(w, "# pwr_aux_base_watts (FASTSim draws it from the battery, AuxOnResPriority).\naux_power_w = {:?}", self.aux_w);
+        }
+        if kind == ImportKind::Fastsim {
+            let _ = writeln!(w, "\n[control]\n# Regeneration levels with the engine off (full to friction only).\nregen_levels = 41");
+        } else {
+            let _ = writeln!(w, "\n[control]\nregen_levels = 5");
+        }
         match kind {
             ImportKind::P2 => {
                 let _ = writeln!(w, "motor_levels = 9\ngear_choice = \"free\"");
@@ -928,7 +1103,30 @@ impl Import {
             ImportKind::PowerSplit => {
                 let _ = writeln!(w, "# The engine grid: 12 speeds from idle to max, 11 torques from 0 to full load.\nengine_speed_levels = 12\nengine_torque_levels = 11");
             }
+            ImportKind::Fastsim => {}
         }
         t
+    }
+
+    /// The `[battery]` of a fastsim import: FASTSim's battery is its energy and
+    /// efficiency (`[fastsim]`); here a flat voltage without resistance, so that
+    /// the shared battery step moves the SoC by the chemical power the layout
+    /// gives, `ΔSoC = −P_chem·dt/E`, exactly as FASTSim.
+    fn fastsim_battery(&self, w: &mut String, pt: &str) {
+        let v = IMPORT_BATTERY_VOLTAGE_V;
+        let (lo, hi) = self.soc_window;
+        let soc0 = round(0.5 * (lo + hi), 4);
+        let eta_min = self.battery_curve.1.iter().copied().fold(1.0, f64::min);
+        // Above what the rating allows at the lowest efficiency: never binding
+        // (the layout limits the power).
+        let i_max = round(self.battery_max_w / eta_min / v * 1.01, 6);
+        let _ = writeln!(w, "\n[battery]\n# {pt}.res.energy_capacity_joules = {:.3} MJ. ASSUMED flat {v} V without resistance:\n# FASTSim's losses are its efficiency ([fastsim]), booked by the layout, and the\n# voltage changes no result. The current limits are above what the rating allows.", self.battery_energy_j / 1e6);
+        let _ = writeln!(w, "capacity_ah = {:?}\nsoc_breakpoints = [0.0, 1.0]\nvoc_v = [{v:?}, {v:?}]\nr_discharge_ohm = [0.0, 0.0]\nr_charge_ohm = [0.0, 0.0]\ncurrent_max_discharge_a = {i_max:?}\ncurrent_max_charge_a = {i_max:?}", self.battery_energy_j / 3600.0 / v);
+        let _ = writeln!(w, "# {pt}.res.min_soc, {pt}.res.max_soc. A hybrid without a plug sustains its\n# charge: start at the window's middle (FASTSim's first balancing start), end there or above.\nsoc_min = {lo:?}\nsoc_max = {hi:?}\nsoc_init = {soc0:?}\nsoc_final = {soc0:?}");
+        let _ = writeln!(
+            w,
+            "# pwr_aux_base_watts, on the battery (AuxOnResPriority).\naux_power_w = {:?}",
+            self.aux_w
+        );
     }
 }

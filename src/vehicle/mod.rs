@@ -23,9 +23,9 @@ pub mod thermal;
 pub use battery::{current_a, Battery, BatteryLimit, BatteryStep, BatteryWeights};
 pub use config::{
     fingerprint, BatteryConfig, ChassisConfig, ClutchConfig, ControlConfig, EfficiencyCurveConfig,
-    EngineConfig, EngineThermalConfig, FactorsConfig, Fingerprint, GearChoice, GearboxConfig,
-    GensetConfig, Kind, MachineConfig, MapConfig, PlanetaryConfig, PowertrainConfig,
-    ThermalEfficiencyConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
+    EngineConfig, EngineThermalConfig, FactorsConfig, FastsimConfig, Fingerprint, GearChoice,
+    GearboxConfig, GensetConfig, Kind, MachineConfig, MapConfig, PlanetaryConfig, PowertrainConfig,
+    RgwdbConfig, ThermalEfficiencyConfig, VehicleConfig, DEFAULT_VEHICLE_TOML,
 };
 
 /// A vehicle's equivalence factors (see [`FactorsConfig`]).

@@ -28,7 +28,13 @@ pub struct BatteryConfig {
 impl BatteryConfig {
     /// The circuit's tables over SoC, the current limits and the SoC window
     /// with the mission inside it.
-    pub(super) fn validate(&self, v: &Validator) -> Result<(), VehicleError> {
+    /// `efficiency_battery`: the losses are the layout's (a `fastsim` car's
+    /// battery efficiency), so the resistances may be 0.
+    pub(super) fn validate(
+        &self,
+        v: &Validator,
+        efficiency_battery: bool,
+    ) -> Result<(), VehicleError> {
         v.positive("battery.capacity_ah", self.capacity_ah)?;
         v.increasing("battery.soc_breakpoints", &self.soc_breakpoints)?;
         if self.soc_breakpoints[0] < 0.0
@@ -65,7 +71,11 @@ impl BatteryConfig {
             ("battery.r_charge_ohm", &self.r_charge_ohm),
         ] {
             for &x in r {
-                v.positive(field, x)?;
+                if efficiency_battery {
+                    v.non_negative(field, x)?;
+                } else {
+                    v.positive(field, x)?;
+                }
             }
         }
         v.positive(

@@ -148,6 +148,9 @@ impl ControlConfig {
                     ));
                 }
             }
+            // The engine's power levels are `[fastsim]`'s (bounded there to
+            // 2000 + 2), the regeneration levels with the engine off only.
+            Kind::Fastsim => {}
             Kind::Series => {
                 let Some(n) = self.genset_levels else {
                     unreachable!("checked with the kind's parts above")

@@ -11,6 +11,7 @@ mod chassis;
 mod control;
 mod engine;
 mod factors;
+mod fastsim;
 mod gearbox;
 mod machine;
 mod maps;
@@ -25,6 +26,7 @@ pub use chassis::ChassisConfig;
 pub use control::{ControlConfig, GearChoice};
 pub use engine::EngineConfig;
 pub use factors::{fingerprint, FactorsConfig, Fingerprint};
+pub use fastsim::{FastsimConfig, RgwdbConfig};
 pub use gearbox::GearboxConfig;
 pub use machine::MachineConfig;
 pub use maps::{EfficiencyCurveConfig, MapConfig};
@@ -73,6 +75,9 @@ pub struct VehicleConfig {
     /// The power-split planetary gear and the final drive (power-split).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planetary: Option<PlanetaryConfig>,
+    /// FASTSim's power-based powertrain and controller (fastsim).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fastsim: Option<FastsimConfig>,
     /// Traction battery and auxiliary load.
     pub battery: BatteryConfig,
     /// The vehicle's equivalence factors (from its own sweep); without this
@@ -182,7 +187,23 @@ impl VehicleConfig {
         if let (Some(gs), Some(g)) = (&self.genset, &self.generator) {
             gs.validate(&v, e, g)?;
         }
-        self.battery.validate(&v)?;
+        self.battery
+            .validate(&v, self.powertrain.kind == Kind::Fastsim)?;
+        if let Some(fs) = &self.fastsim {
+            let Some(curve) = &e.efficiency_curve else {
+                return Err(v.invalid(
+                    "engine.efficiency_curve",
+                    "a fastsim vehicle's engine is its efficiency against output power: give [engine.efficiency_curve]".into(),
+                ));
+            };
+            if self.motor.efficiency_curve.is_none() {
+                return Err(v.invalid(
+                    "motor.efficiency_curve",
+                    "a fastsim vehicle's motor is its efficiency against output power: give [motor.efficiency_curve]".into(),
+                ));
+            }
+            fs.validate(&v, curve.output_power_kw[curve.output_power_kw.len() - 1])?;
+        }
         if let Some(f) = &self.factors {
             f.validate(&v)?;
         }

@@ -24,15 +24,19 @@ pub enum Kind {
     /// Power-split (THS-II): a planetary gear set joins engine, generator and
     /// the ring gear with the motor.
     PowerSplit,
+    /// FASTSim 3's own power-based HEV: engine and motor power summed through
+    /// one transmission efficiency at any speed (`[fastsim]`).
+    Fastsim,
 }
 
 impl Kind {
     /// Every kind, in the order `emsbench vehicle --kind` lists them.
-    pub const ALL: [Kind; 4] = [
+    pub const ALL: [Kind; 5] = [
         Kind::ThroughTheRoad,
         Kind::P2,
         Kind::Series,
         Kind::PowerSplit,
+        Kind::Fastsim,
     ];
 
     /// The name in vehicle files.
@@ -42,6 +46,7 @@ impl Kind {
             Kind::P2 => "p2",
             Kind::Series => "series",
             Kind::PowerSplit => "power-split",
+            Kind::Fastsim => "fastsim",
         }
     }
 }
@@ -71,8 +76,9 @@ impl PowertrainConfig {
     ) -> Result<(), VehicleError> {
         let kind = self.kind;
         let (c, k) = (&cfg.chassis, &cfg.control);
-        use Kind::{PowerSplit as Ps, Series, ThroughTheRoad as Ttr, P2};
-        let parts: [(&str, bool, &[Kind]); 14] = [
+        use Kind::{Fastsim as Fs, PowerSplit as Ps, Series, ThroughTheRoad as Ttr, P2};
+        let parts: [(&str, bool, &[Kind]); 15] = [
+            ("fastsim", cfg.fastsim.is_some(), &[Fs]),
             ("gearbox", cfg.gearbox.is_some(), &[Ttr, P2]),
             ("isg", cfg.isg.is_some(), &[Ttr]),
             ("clutch", cfg.clutch.is_some(), &[P2]),
