@@ -285,6 +285,14 @@ pub enum SimError {
         /// The vehicle's name.
         vehicle: String,
     },
+    /// The strategy does not run on this vehicle.
+    #[error("strategy `{strategy}` does not run on this vehicle: {reason}")]
+    Unsupported {
+        /// Strategy name.
+        strategy: String,
+        /// Why, and what to do.
+        reason: String,
+    },
 }
 
 /// A strategy's settings are out of range, a settings file is unreadable, or a

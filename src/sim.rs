@@ -97,6 +97,11 @@ pub trait Strategy: Send {
     fn equivalence_factor(&self) -> Option<f64> {
         None
     }
+    /// Why the strategy cannot run on `model`'s vehicle, if it cannot (a
+    /// controller of one layout): the simulation is refused with it.
+    fn refuses(&self, _model: &Model) -> Option<String> {
+        None
+    }
     /// The co-state `∂J/∂SoC` [g per unit SoC] behind the last decision, if the
     /// strategy has one (the DP's optimal path); recorded in the trajectory.
     fn costate(&self) -> Option<f64> {
@@ -378,6 +383,12 @@ fn run(
     opts: &SimOptions,
     started: Instant,
 ) -> Result<SimResult, SimError> {
+    if let Some(reason) = strategy.refuses(model) {
+        return Err(SimError::Unsupported {
+            strategy: strategy.name().to_string(),
+            reason,
+        });
+    }
     let mut episode = Episode::new(model, cycle, opts)?;
     strategy.reset(episode.trip());
     for k in 0..cycle.steps() {

@@ -105,6 +105,32 @@ def main():
                     ),
                     temp_end_k="",
                 )
+                em_h = hev["em"]["history"]
+                # Every run's per-step powertrain history: the parity test
+                # measures from it what FASTSim left undelivered.
+                with (out_dir / f"steps-{car}-{cyc_name}-{start}.csv").open("w") as f:
+                    w = csv.writer(f)
+                    w.writerow(
+                        [
+                            "time_s", "soc", "tractive_w", "fc_prop_w", "fc_on", "em_mech_w",
+                            "em_elec_w", "res_elec_w", "res_chem_w", "aux_w",
+                        ]
+                    )
+                    for k in range(len(res_h["soc"])):
+                        w.writerow(
+                            [
+                                vs["time_seconds"][k],
+                                res_h["soc"][k],
+                                vs["pwr_tractive_watts"][k],
+                                fc_h["pwr_prop_watts"][k],
+                                int(fc_h["fc_on"][k]),
+                                em_h["pwr_mech_prop_out_watts"][k],
+                                em_h["pwr_elec_prop_in_watts"][k],
+                                res_h["pwr_out_electrical_watts"][k],
+                                res_h["pwr_out_chemical_watts"][k],
+                                vs["pwr_aux_watts"][k],
+                            ]
+                        )
                 thrml = hev["fc"].get("thrml")
                 if isinstance(thrml, dict) and "FuelConverterThermal" in thrml:
                     th = thrml["FuelConverterThermal"]["history"]

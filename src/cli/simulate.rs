@@ -42,6 +42,11 @@ pub struct Args {
     /// hot start). Refused for a vehicle without one.
     #[arg(long, value_name = "K")]
     engine_temp_start: Option<f64>,
+    /// The SoC at the start (default: the vehicle's `battery.soc_init`), within
+    /// the battery's window; the target stays `battery.soc_final`. Against
+    /// FASTSim: its balanced start SoC.
+    #[arg(long, value_name = "SOC")]
+    soc_init: Option<f64>,
     /// Write the metrics as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -76,9 +81,19 @@ pub fn exec(a: &Args) -> Result<()> {
             "--engine-temp-start is a temperature in kelvin between 150 and 1000, got {t}"
         );
     }
+    if let Some(soc) = a.soc_init {
+        let b = &vehicle.config.battery;
+        anyhow::ensure!(
+            soc.is_finite() && (b.soc_min..=b.soc_max).contains(&soc),
+            "--soc-init must lie in the battery's window {} … {}, got {soc}",
+            b.soc_min,
+            b.soc_max
+        );
+    }
     let opts = SimOptions {
         estimated_distance_m: a.trip_km.map(|km| km * 1e3),
         engine_temp_start_k: a.engine_temp_start,
+        soc_init: a.soc_init,
         ..SimOptions::default()
     };
     let model = Model::new(vehicle);

@@ -2,12 +2,14 @@
 //! builds one by name.
 
 mod ecms;
+mod rgwdb;
 mod rule_cdcs;
 
 pub use ecms::{
     blended_reference, min_equivalent_fuel, tangent_feedback, Ecms, EcmsMode, EcmsSettings,
     Restriction,
 };
+pub use rgwdb::FastsimRgwdb;
 pub use rule_cdcs::{RuleCdcs, RuleCdcsSettings};
 
 use serde::{Deserialize, Serialize};
@@ -63,13 +65,14 @@ impl StrategySettings {
 
 /// Names accepted by [`build`] (causal strategies; `pmp` and `dp` need the whole
 /// cycle and are run by their solvers).
-pub const NAMES: [&str; 6] = [
+pub const NAMES: [&str; 7] = [
     "rule-cdcs",
     "ecms-blended",
     "ecms-cdcs",
     "ecms-const",
     "aecms",
     "ecms-battery",
+    rgwdb::NAME,
 ];
 
 /// Builds a strategy by name; `s_const` is the factor of `ecms-const`.
@@ -86,6 +89,7 @@ pub fn build(
         "ecms-cdcs" => ecms(EcmsMode::Cdcs),
         "aecms" => ecms(EcmsMode::Adaptive),
         "ecms-battery" => ecms(EcmsMode::BatteryAware),
+        rgwdb::NAME => Ok(Box::new(FastsimRgwdb::new())),
         "ecms-const" => match s_const {
             Some(s) if s.is_finite() && s >= 0.0 => ecms(EcmsMode::Const(s)),
             Some(s) => Err(StrategyError::BadFactor(s)),
