@@ -106,6 +106,12 @@ def main():
                     temp_end_k="",
                 )
                 em_h = hev["em"]["history"]
+                thrml = hev["fc"].get("thrml")
+                coeff = (
+                    thrml["FuelConverterThermal"]["history"]["eff_coeff"]
+                    if isinstance(thrml, dict) and "FuelConverterThermal" in thrml
+                    else None
+                )
                 # Every run's per-step powertrain history: the parity test
                 # measures from it what FASTSim left undelivered.
                 with (out_dir / f"steps-{car}-{cyc_name}-{start}.csv").open("w") as f:
@@ -113,7 +119,8 @@ def main():
                     w.writerow(
                         [
                             "time_s", "soc", "tractive_w", "fc_prop_w", "fc_on", "em_mech_w",
-                            "em_elec_w", "res_elec_w", "res_chem_w", "aux_w",
+                            "em_elec_w", "res_elec_w", "res_chem_w", "aux_w", "fuel_w", "eff_coeff",
+                            "fc_aux_w",
                         ]
                     )
                     for k in range(len(res_h["soc"])):
@@ -129,6 +136,9 @@ def main():
                                 res_h["pwr_out_electrical_watts"][k],
                                 res_h["pwr_out_chemical_watts"][k],
                                 vs["pwr_aux_watts"][k],
+                                fc_h["pwr_fuel_watts"][k],
+                                coeff[k] if coeff else 1.0,
+                                fc_h["pwr_aux_watts"][k],
                             ]
                         )
                 thrml = hev["fc"].get("thrml")
