@@ -289,3 +289,53 @@ fn the_loss_decomposition_adds_up_to_the_runs_totals() {
         }
     }
 }
+
+/// `pareto --tolerance`: the least-fuel point is certified (refined until its
+/// bracket is within the tolerance, every strategy at or above its bound); a
+/// weighted point says why it has no bound instead of a figure.
+#[test]
+fn the_least_fuel_point_is_certified_and_a_weighted_point_says_it_has_no_bound() {
+    let m = model("bmw-330e-like");
+    let c = cycle::resolve("artemis-motorway150").unwrap();
+    let tables = m.tables(&c).unwrap();
+    let t = emsbench::solver::Tolerance { pct: 0.3, g: 2.0 };
+    let dp = DpSettings {
+        tolerance: Some(t),
+        ..DpSettings::default()
+    };
+    let strategies = ["pmp", "ecms-blended"].map(String::from).to_vec();
+    let p = pareto(
+        &m,
+        &c,
+        &tables,
+        Objective::Loss,
+        &[0.0, 0.5],
+        &strategies,
+        &StrategySettings::default(),
+        &dp,
+    )
+    .unwrap();
+    let (least, weighted) = (&p.front[0], &p.front[1]);
+    let l = least.lower_bound_g.expect("a bound at w = 0");
+    let b = least.bracket_g.unwrap();
+    // At the default grid this case's bracket is 4.1 g (5.4 %): the tolerance
+    // takes refinement.
+    assert!(least.refinements >= 1, "{least:?}");
+    assert!(least.soc_step < DpSettings::default().soc_step, "{least:?}");
+    assert!(
+        least.certified && b >= 0.0 && b <= t.allowed_g(l),
+        "{least:?}"
+    );
+    assert!(weighted.lower_bound_g.is_none() && !weighted.certified);
+    assert!(
+        weighted
+            .lower_bound_note
+            .as_deref()
+            .is_some_and(|n| n.contains("weights")),
+        "{weighted:?}"
+    );
+    for s in &p.strategies {
+        let f = s.fuel_corrected_g.unwrap();
+        assert!(f >= l, "{}: {f} g below the bound {l} g", s.strategy);
+    }
+}

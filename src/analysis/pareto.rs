@@ -103,6 +103,22 @@ pub struct FrontPoint {
     pub ah_throughput: f64,
     /// Final SoC.
     pub soc_final: f64,
+    /// The finest SoC step the DP's path was solved on (a certified solve
+    /// refines in a band around its path).
+    pub soc_step: f64,
+    /// Refinement passes run (`--tolerance`).
+    pub refinements: usize,
+    /// The proven lower bound on the least fuel \[g\]: at w = 0 only (a
+    /// weighted point minimises fuel + w·B, which the bound does not cover).
+    pub lower_bound_g: Option<f64>,
+    /// Why there is no lower bound (e.g. the weighted objective).
+    pub lower_bound_note: Option<String>,
+    /// The replayed fuel minus the lower bound \[g\].
+    pub bracket_g: Option<f64>,
+    /// The same in % of the lower bound.
+    pub bracket_pct: Option<f64>,
+    /// Whether the bracket is within `--tolerance`.
+    pub certified: bool,
 }
 
 impl FrontPoint {
@@ -161,16 +177,21 @@ impl Pareto {
             Objective::Wear => "ah",
         };
         let f = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
-        let mut csv = format!("kind,name,weight,fuel_corrected_g,battery_loss_kj,ah_throughput,fuel_above_front_g,{m}_above_front\n");
+        let mut csv = format!("kind,name,weight,fuel_corrected_g,battery_loss_kj,ah_throughput,fuel_above_front_g,{m}_above_front,lower_bound_g,bracket_g\n");
         for q in &self.front {
             csv.push_str(&format!(
-                "front,dp,{},{},{},{},,\n",
-                q.weight, q.fuel_corrected_g, q.battery_loss_kj, q.ah_throughput
+                "front,dp,{},{},{},{},,,{},{}\n",
+                q.weight,
+                q.fuel_corrected_g,
+                q.battery_loss_kj,
+                q.ah_throughput,
+                f(q.lower_bound_g),
+                f(q.bracket_g)
             ));
         }
         for s in &self.strategies {
             csv.push_str(&format!(
-                "strategy,{},,{},{},{},{},{}\n",
+                "strategy,{},,{},{},{},{},{},,\n",
                 s.strategy,
                 f(s.fuel_corrected_g),
                 f(s.battery_loss_kj),
@@ -267,13 +288,24 @@ pub fn pareto(
             .map_err(|e| err(e.to_string()))?;
             let run = r
                 .run
+                .as_ref()
                 .ok_or_else(|| err(format!("{:?}", r.solution.status)))?;
+            // The bracket as `emsbench dp` states it (from the replayed fuel).
+            let report = solver::DpReport::new(&problem, &r.solution, Some(run), 0.0)
+                .ok_or_else(|| err("the DP's path does not match its problem".into()))?;
             Ok(FrontPoint {
                 weight: w,
                 fuel_corrected_g: run.metrics.fuel_corrected_g,
                 battery_loss_kj: run.metrics.battery_loss_kj,
                 ah_throughput: run.metrics.ah_throughput,
                 soc_final: run.metrics.soc_final,
+                soc_step: report.soc_step,
+                refinements: report.refinements,
+                lower_bound_g: report.lower_bound_g,
+                lower_bound_note: report.lower_bound_note,
+                bracket_g: report.bracket_g,
+                bracket_pct: report.bracket_pct,
+                certified: report.certified,
             })
         })
         .collect();

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 
 use super::common::*;
+use super::exit::Exit2;
 use emsbench::model::Model;
 use emsbench::solver::{self, DpSettings};
 
@@ -17,6 +18,11 @@ use emsbench::solver::{self, DpSettings};
 /// strategy's point is measured against the front: its fuel minus the
 /// front's at its own B, and its B minus the front's at its own fuel.
 /// Writes pareto.json, pareto.csv and pareto.png into --out.
+///
+/// The w = 0 point (least fuel) carries the DP's proven lower bound and its
+/// bracket; --tolerance refines it until the bracket is within the
+/// tolerance. A weighted point minimises fuel + w·B, which the bound does
+/// not cover: it is solved on the uniform grid and says so.
 #[derive(clap::Args)]
 pub struct Args {
     /// Cycle (as for `simulate`).
@@ -47,6 +53,8 @@ pub struct Args {
     /// DP grid spacing.
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    #[command(flatten)]
+    tolerance: ToleranceArgs,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "results/pareto")]
     out: PathBuf,
@@ -72,6 +80,7 @@ pub fn exec(a: &Args) -> Result<()> {
         .unwrap_or_else(|| a.objective.default_weights());
     let dp = DpSettings {
         soc_step: a.soc_step,
+        tolerance: a.tolerance.get(None)?,
         ..DpSettings::default()
     };
     let b = &model.vehicle.config.battery;
@@ -101,18 +110,29 @@ pub fn exec(a: &Args) -> Result<()> {
         p.vehicle, p.cycle, a.objective
     );
     println!(
-        "{:>10} {:>12} {:>10} {:>10} {:>8}",
+        "{:>10} {:>12} {:>10} {:>10} {:>8} {:>12} {:>10}",
         format!("w {}", a.objective.unit()),
         "fuel corr g",
         "loss kJ",
         "Ah",
-        "SoC_N"
+        "SoC_N",
+        "lower bnd g",
+        "bracket g"
     );
     for q in &p.front {
         println!(
-            "{:>10} {:>12.2} {:>10.1} {:>10.2} {:>8.4}",
-            q.weight, q.fuel_corrected_g, q.battery_loss_kj, q.ah_throughput, q.soc_final
+            "{:>10} {:>12.2} {:>10.1} {:>10.2} {:>8.4} {:>12} {:>10}",
+            q.weight,
+            q.fuel_corrected_g,
+            q.battery_loss_kj,
+            q.ah_throughput,
+            q.soc_final,
+            opt(q.lower_bound_g, 2),
+            opt(q.bracket_g, 2)
         );
+    }
+    if p.front.iter().any(|q| q.weight > 0.0) {
+        println!("(a weighted point has no lower bound: it minimises fuel + w·B, not fuel)");
     }
     println!(
         "{:<14} {:>12} {:>10} {:>10} {:>16} {:>16}",
@@ -139,5 +159,47 @@ pub fn exec(a: &Args) -> Result<()> {
         );
     }
     println!("→ {}", a.out.join("pareto.png").display());
+    // Nothing burns less than the least fuel's proven bound: a strategy below
+    // it is a defect of the suite (as in `emsbench run`).
+    let bound = p
+        .front
+        .iter()
+        .find(|q| q.weight == 0.0)
+        .and_then(|q| q.lower_bound_g);
+    let below: Vec<&str> = p
+        .strategies
+        .iter()
+        .filter(|s| matches!((s.fuel_corrected_g, bound), (Some(f), Some(l)) if f < l))
+        .map(|s| s.strategy.as_str())
+        .collect();
+    for s in &below {
+        eprintln!(
+            "DEFECT: {s} burns less than the DP's proven lower bound ({} g): a bug of the suite",
+            opt(bound, 2)
+        );
+    }
+    if !below.is_empty() {
+        return Err(Exit2(format!(
+            "{} strategy(ies) below the lower bound",
+            below.len()
+        ))
+        .into());
+    }
+    // With a tolerance the least-fuel point is certified, or the exit says why not.
+    if dp.tolerance.is_some() {
+        if let Some(q) = p.front.iter().find(|q| q.weight == 0.0 && !q.certified) {
+            return Err(Exit2(format!(
+                "the w = 0 point's bracket ({} g, {} %) is still beyond the tolerance after {} \
+                 refinement(s){}",
+                opt(q.bracket_g, 2),
+                opt(q.bracket_pct, 3),
+                q.refinements,
+                q.lower_bound_note
+                    .as_deref()
+                    .map_or(String::new(), |n| format!(": {n}"))
+            ))
+            .into());
+        }
+    }
     Ok(())
 }
