@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use super::common::*;
 use super::exit::{Exit2, Infeasible};
 use super::progress;
+use super::temperature::TemperatureArgs;
 use emsbench::model::Model;
 use emsbench::sim::trajectory_csv;
 use emsbench::solver::{self, DpSettings, Problem};
@@ -50,6 +51,8 @@ pub struct Args {
     wear_weight: f64,
     #[command(flatten)]
     tolerance: ToleranceArgs,
+    #[command(flatten)]
+    temperature: TemperatureArgs,
     /// Write the metrics and solver figures as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -68,6 +71,7 @@ pub fn exec(a: &Args) -> Result<()> {
         max_memory_bytes: max_memory(a.max_memory)?,
         battery,
         tolerance: a.tolerance.get(None)?,
+        temperature_step_k: a.temperature.step_k()?,
         ..DpSettings::default()
     };
     let bar;
@@ -90,15 +94,25 @@ pub fn exec(a: &Args) -> Result<()> {
             (p, sol, None)
         }
         (None, Some(spec)) => {
-            let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+            let mut model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+            a.temperature.apply(&mut model)?;
             check_soc_step(&model, settings.soc_step)?;
             if model.vehicle.engine.thermal.is_some() {
-                // The temperature is the simulator's state, not yet the DP's.
                 eprintln!(
-                    "note: this car has an engine thermal model: the DP optimises the warm map's \
-                     fuel (the temperature is not a DP state yet) and its path is replayed through \
-                     the temperature; the bracket runs from the warm engine's lower bound (it holds \
-                     for the car: a cold engine only burns more) to the replayed fuel"
+                    "{}",
+                    match settings.temperature_step_k {
+                        Some(step) => format!(
+                            "note: this car has an engine thermal model: the engine temperature \
+                             is a DP state (grid step {step} K); the lower bound is the warm \
+                             engine's (it holds: a cold engine only burns more), so a cold \
+                             start's bracket is wide"
+                        ),
+                        None => "note: --no-temperature-state: the DP optimises the warm map's \
+                                 fuel and its path is replayed through the temperature; the \
+                                 bracket runs from the warm engine's lower bound to the replayed \
+                                 fuel"
+                            .to_string(),
+                    }
                 );
             }
             let cycle = load_cycle(spec)?;
@@ -185,8 +199,15 @@ pub fn exec(a: &Args) -> Result<()> {
         );
     }
     println!(
-        "grid             {} SoC points × {} engine states, step {}",
-        r.soc_points, r.engine_states, r.soc_step
+        "grid             {} SoC points{} × {} engine states, step {}",
+        r.soc_points,
+        match (r.temperature_points, r.temperature_step_k) {
+            (Some(n), Some(dt)) => format!(" × {n} engine temperatures ({dt:.2} K apart)"),
+            (Some(n), None) => format!(" × {n} engine temperature"),
+            _ => String::new(),
+        },
+        r.engine_states,
+        r.soc_step
     );
     println!(
         "evaluations      {:.3e} in {:.3} s backward = {:.3e} /s; forward {:.3} s",

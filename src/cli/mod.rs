@@ -21,6 +21,7 @@ pub mod settings;
 pub mod simulate;
 pub mod study;
 pub mod sweep;
+pub mod temperature;
 pub mod vehicle;
 pub mod vehicles;
 

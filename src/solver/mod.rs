@@ -4,6 +4,7 @@ pub mod dp;
 pub mod pmp;
 pub mod problem;
 pub mod report;
+pub mod thermal;
 
 pub use dp::{
     memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError, CostToGo,
@@ -58,7 +59,13 @@ pub fn solve_dp_and_replay(
     progress: &(dyn Fn(usize) + Sync),
     started: std::time::Instant,
 ) -> Result<DpRun, DpRunError> {
-    let solution = if settings.certify {
+    let temperature = settings.temperature_step_k.and_then(|step| {
+        thermal::EngineTemperature::new(model, cycle, tables, problem, None, step)
+    });
+    let solution = if let Some(slow) = &temperature {
+        // A car with an engine thermal model: the temperature is a DP state.
+        dp::solve_with_slow_states(problem, settings, slow, progress)?
+    } else if settings.certify {
         solve_certified(problem, settings, settings.tolerance, progress)?
     } else {
         solve_dp(problem, settings, progress)?

@@ -83,6 +83,11 @@ pub struct DpReport {
     pub simd: &'static str,
     /// SoC grid points.
     pub soc_points: usize,
+    /// Engine-temperature grid points of an n-state solve (a car with an
+    /// engine thermal model), `None` for the one-state DP.
+    pub temperature_points: Option<usize>,
+    /// Their spacing \[K\].
+    pub temperature_step_k: Option<f64>,
     /// Engine states carried (1 or 2).
     pub engine_states: usize,
     /// Steps × SoC points × engine states × candidates.
@@ -142,6 +147,7 @@ impl DpReport {
         };
         let optimal = sol.status == DpStatus::Optimal;
         let cert = sol.certificate.as_ref();
+        let temperature = sol.slow_axes.iter().find(|a| a.name == "engine_temp");
         let some = |x: f64| optimal.then_some(x);
         let mut r = DpReport {
             cycle: problem.cycle.clone(),
@@ -186,6 +192,10 @@ impl DpReport {
                 .map(|b| b.seconds),
             simd: sol.kernel.name(),
             soc_points: sol.soc_points,
+            temperature_points: temperature.map(|a| a.nodes.len()),
+            temperature_step_k: temperature
+                .filter(|a| a.nodes.len() > 1)
+                .map(|a| a.nodes[1] - a.nodes[0]),
             engine_states: sol.engine_states,
             evaluations: sol.evaluations,
             evaluations_per_s: sol.evaluations as f64 / sol.backward_s.max(1e-12),

@@ -323,6 +323,34 @@ pub fn solve_certified(
     Ok(best)
 }
 
+/// The certificate of a path found by another solve of the same problem
+/// (the n-state DP's): the lower bound of `p` with its price searched to the
+/// end (a path's own equivalence factor, the n-state DP's of a cold engine,
+/// is no good start), no refinement.
+pub(super) fn bound_of_path(p: &Problem, settings: &DpSettings, sol: &DpSolution) -> Certificate {
+    let mut search = if sol.status != DpStatus::Optimal {
+        Err(Unavailable::NoPath)
+    } else if sol.fuel_g <= 0.0 {
+        Ok(None)
+    } else if !settings.battery.is_zero() {
+        Err(Unavailable::Weighted)
+    } else {
+        BoundSearch::new(p, settings, price_guess(p, sol)).map(Some)
+    };
+    while advance(&mut search, BoundSearch::improve) {}
+    Certificate {
+        lower_bound: match search {
+            Ok(Some(s)) => Ok(s.best()),
+            Ok(None) => Ok(LowerBound::zero()),
+            Err(e) => Err(e),
+        },
+        refinements: 0,
+        tolerance: settings.tolerance,
+        base_step: settings.soc_step,
+        band_half_width: None,
+    }
+}
+
 /// One step of the bound's search (`step`: a price, or the cells halved):
 /// whether it can go on; a step that finds the bound unproven ends the search
 /// with the reason.

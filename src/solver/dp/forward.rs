@@ -44,6 +44,7 @@ pub(super) fn forward(
         fuel_g: 0.0,
         cost_to_go: None,
         certificate: None,
+        slow_axes: Vec::new(),
     };
     if cost_to_go_g == f64::INFINITY {
         let end = (n, p.steps[n - 1].t_s + p.steps[n - 1].dt_s);

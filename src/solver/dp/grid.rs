@@ -228,6 +228,31 @@ pub(super) fn boundary_step(
     engine_state: bool,
     battery: &crate::vehicle::BatteryWeights,
 ) -> Option<Boundary> {
+    let (soc, c, step_cost) = boundary_candidate(p, k, next.soc, battery)?;
+    let st = &p.steps[k];
+    let on = st.engine_on(c);
+    let next_state = usize::from(on && engine_state);
+    let start = if engine_state {
+        p.engine_start_fuel_g
+    } else {
+        0.0
+    };
+    let cost = [
+        step_cost + if on { start } else { 0.0 } + next.cost[next_state],
+        step_cost + next.cost[next_state],
+    ];
+    Some(Boundary { soc, cost })
+}
+
+/// The lowest SoC of stage k from which a candidate lands on `next_soc` (the
+/// boundary of stage k+1) within every limit, that candidate (solver order)
+/// and its step cost; `None` when none does from within the window.
+pub(super) fn boundary_candidate(
+    p: &Problem,
+    k: usize,
+    next_soc: f64,
+    battery: &crate::vehicle::BatteryWeights,
+) -> Option<(f64, usize, f64)> {
     let st = &p.steps[k];
     let kappa = p.battery.soc_per_amp(st.dt_s);
     let mut found: Option<(f64, usize, f64)> = None;
@@ -241,13 +266,13 @@ pub(super) fn boundary_step(
             if hit.is_some_and(|h| pw > h) {
                 break;
             }
-            let mut s = next.soc;
+            let mut s = next_soc;
             let mut ok = true;
             for _ in 0..BOUNDARY_ITERATIONS {
                 let (voc, r) = p.battery.voc_r(s, pw);
                 match current_a(voc, r, pw) {
                     Some(i) => {
-                        let s_new = next.soc + i * kappa;
+                        let s_new = next_soc + i * kappa;
                         let done = s_new.total_cmp(&s) == Ordering::Equal;
                         s = s_new;
                         if done {
@@ -296,18 +321,7 @@ pub(super) fn boundary_step(
     if soc < p.soc.min {
         return None;
     }
-    let on = st.engine_on(c);
-    let next_state = usize::from(on && engine_state);
-    let start = if engine_state {
-        p.engine_start_fuel_g
-    } else {
-        0.0
-    };
-    let cost = [
-        step_cost + if on { start } else { 0.0 } + next.cost[next_state],
-        step_cost + next.cost[next_state],
-    ];
-    Some(Boundary { soc, cost })
+    Some((soc, c, step_cost))
 }
 
 #[inline(always)]

@@ -39,6 +39,7 @@ mod certify;
 mod forward;
 mod grid;
 mod kernel;
+mod multistate;
 mod simd;
 
 use backward::Band;
@@ -48,6 +49,7 @@ pub use certify::{
     BAND_STEPS, MAX_REFINEMENTS, REFINE_FACTOR,
 };
 pub use forward::PathMetrics;
+pub use multistate::{multistate_memory, Axis, SlowStates};
 pub use simd::{Kernel, KernelError, ENV as KERNEL_ENV};
 
 use super::problem::Problem;
@@ -62,6 +64,10 @@ const BATCH: usize = 32;
 
 /// Fixed-point iterations for the boundary SoC (converges to rounding in 3).
 const BOUNDARY_ITERATIONS: usize = 8;
+
+/// The default spacing of the DP's engine-temperature grid \[K\] (its
+/// convergence: docs/multistate-dp.md).
+pub const TEMP_STEP_K: f64 = 2.0;
 
 /// DP settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -96,6 +102,11 @@ pub struct DpSettings {
     pub certify: bool,
     /// Refine until the bracket is within this tolerance (with `certify`).
     pub tolerance: Option<Tolerance>,
+    /// The engine temperature as a DP state, on a grid of this spacing \[K\],
+    /// for a car with an engine thermal model ([`solve_with_slow_states`]);
+    /// `None`: the one-state DP, which optimises the warm map (its path
+    /// replayed through the temperature). No effect on a car without one.
+    pub temperature_step_k: Option<f64>,
 }
 
 /// Why a solve did not start.
@@ -164,6 +175,7 @@ impl Default for DpSettings {
             battery: crate::vehicle::BatteryWeights::default(),
             certify: true,
             tolerance: None,
+            temperature_step_k: Some(TEMP_STEP_K),
         }
     }
 }
@@ -230,6 +242,9 @@ pub struct DpSolution {
     /// The lower bound and the refinement, for a certified solve
     /// ([`solve_certified`]).
     pub certificate: Option<Certificate>,
+    /// The slow states' axes of an n-state solve ([`solve_with_slow_states`]:
+    /// the engine temperature's), empty for the one-state DP.
+    pub slow_axes: Vec<Axis>,
 }
 
 /// The DP's cost-to-go `J_k(SoC, engine state)` \[g\] on its grid: stage
@@ -289,6 +304,24 @@ impl backward::Backward {
             soc: self.grid.soc,
         }
     }
+}
+
+/// [`solve`] over SoC × the slow states `slow` (the engine temperature, say)
+/// × engine state: the n-state DP ([`multistate`]), with the certificate of
+/// [`certify::bound_of_path`] when `settings.certify` (the lower bound of
+/// the problem's own fuel: `slow`'s fuel divisors are ≤ 1, so it holds).
+/// No refinement: a tolerance is checked, not pursued.
+pub fn solve_with_slow_states(
+    p: &Problem,
+    settings: &DpSettings,
+    slow: &dyn SlowStates,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DpSolution, DpError> {
+    let (mut sol, _) = multistate::solve(p, settings, slow, progress)?;
+    if settings.certify {
+        sol.certificate = Some(certify::bound_of_path(p, settings, &sol));
+    }
+    Ok(sol)
 }
 
 /// [`solve`] on the points of a band of SoC per stage, the pass `coarse`

@@ -1,0 +1,88 @@
+//! The engine-temperature flags of the commands that solve the DP on a car
+//! with an `[engine.thermal]` model (`dp`, `run`): the start and ambient
+//! temperatures (problem settings: they edit the car's thermal model, so the
+//! DP and every strategy's simulation start from the same state) and the DP's
+//! temperature grid.
+
+use anyhow::Result;
+
+use emsbench::model::Model;
+
+/// Temperatures a thermal model takes \[K\]: from a polar winter to far
+/// above any coolant.
+const TEMP_RANGE_K: std::ops::RangeInclusive<f64> = 150.0..=1000.0;
+/// The coarsest temperature grid the DP takes \[K\].
+const TEMP_STEP_MAX_K: f64 = 50.0;
+
+/// The engine-temperature flags.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct TemperatureArgs {
+    /// Engine temperature at the start [K], for a car with an [engine.thermal]
+    /// model (default: the file's `temp_start_k`, a cold start; 363 is a hot
+    /// one). Every strategy and the DP start from it.
+    #[arg(long, value_name = "K")]
+    pub engine_temp_start: Option<f64>,
+    /// Ambient temperature [K] of the thermal model (default: the file's
+    /// `ambient_k`).
+    #[arg(long, value_name = "K")]
+    pub ambient: Option<f64>,
+    /// Spacing of the DP's engine-temperature grid [K] (default 2): the
+    /// temperature is a DP state beside SoC and the engine's on/off.
+    #[arg(long, value_name = "K")]
+    pub temp_step: Option<f64>,
+    /// Solve the one-state DP instead: it optimises the warm engine's map and
+    /// replays its path through the temperature (the suite's reference before
+    /// the temperature was a state; for comparison).
+    #[arg(long, conflicts_with = "temp_step")]
+    pub no_temperature_state: bool,
+}
+
+impl TemperatureArgs {
+    /// Applies the start and ambient temperatures to `model`'s thermal model,
+    /// refused (naming the flag) for a car without one or a figure out of
+    /// range.
+    pub fn apply(&self, model: &mut Model) -> Result<()> {
+        let name = model.vehicle.config.name.clone();
+        for (flag, value) in [
+            ("--engine-temp-start", self.engine_temp_start),
+            ("--ambient", self.ambient),
+        ] {
+            let Some(t) = value else { continue };
+            anyhow::ensure!(
+                model.vehicle.engine.thermal.is_some(),
+                "{flag} needs a vehicle with an [engine.thermal] model; `{name}` has none (its \
+                 engine is warm throughout)"
+            );
+            anyhow::ensure!(
+                t.is_finite() && TEMP_RANGE_K.contains(&t),
+                "{flag} is a temperature in kelvin between {} and {}, got {t}",
+                TEMP_RANGE_K.start(),
+                TEMP_RANGE_K.end()
+            );
+        }
+        if let Some(th) = model.vehicle.engine.thermal.as_mut() {
+            if let Some(t) = self.engine_temp_start {
+                th.temp_start_k = t;
+            }
+            if let Some(t) = self.ambient {
+                th.ambient_k = t;
+            }
+        }
+        Ok(())
+    }
+
+    /// The DP's temperature spacing (`None`: the one-state DP), refused when
+    /// not a spacing.
+    pub fn step_k(&self) -> Result<Option<f64>> {
+        if self.no_temperature_state {
+            return Ok(None);
+        }
+        let step = self.temp_step.unwrap_or(emsbench::solver::dp::TEMP_STEP_K);
+        anyhow::ensure!(
+            step.is_finite() && step > 0.0 && step <= TEMP_STEP_MAX_K,
+            "--temp-step is the DP's temperature spacing in kelvin, > 0 and at most \
+             {TEMP_STEP_MAX_K}, got {step}"
+        );
+        Ok(Some(step))
+    }
+}
