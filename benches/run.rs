@@ -16,6 +16,7 @@ fn bench(c: &mut Criterion) {
             .map(|s| s.to_string())
             .collect(),
         soc_step: 0.001,
+        temperature_step_k: Some(emsbench::solver::dp::TEMP_STEP_K),
         tolerance: Some(emsbench::solver::Tolerance::RUN),
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),

@@ -157,6 +157,7 @@ fn run_tests(
         cycles: cycles.iter().map(|c| c.to_string()).collect(),
         strategies: METHODS.map(String::from).to_vec(),
         soc_step,
+        temperature_step_k: Some(emsbench::solver::dp::TEMP_STEP_K),
         tolerance: None,
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),

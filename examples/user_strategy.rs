@@ -121,6 +121,7 @@ fn run_example() -> Result<(), Box<dyn std::error::Error>> {
             .map(String::from)
             .to_vec(),
         soc_step: if quick { 0.002 } else { 0.001 },
+        temperature_step_k: Some(emsbench::solver::dp::TEMP_STEP_K),
         tolerance: Some(emsbench::solver::Tolerance::RUN),
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),

@@ -233,6 +233,7 @@ pub fn write_results(
             experiments: meta.experiments,
             interrupted: meta.interrupted,
             soc_step: spec.soc_step,
+            temperature_step_k: spec.temperature_step_k,
             model,
             cases: &output.cases,
             estimate: &output.estimate,

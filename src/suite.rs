@@ -62,6 +62,14 @@ pub struct Request {
     pub settings: StrategySettings,
     /// DP grid spacing.
     pub soc_step: f64,
+    /// The DP's engine-temperature spacing \[K\] on a car with an engine
+    /// thermal model (`None`: the one-state DP).
+    pub temperature_step_k: Option<f64>,
+    /// The engine's start temperature \[K\] on every car with a thermal model
+    /// (`None`: each file's).
+    pub engine_temp_start_k: Option<f64>,
+    /// The ambient temperature \[K\] of every car with a thermal model.
+    pub ambient_k: Option<f64>,
     /// The tolerance every DP is certified to.
     pub tolerance: Option<crate::solver::Tolerance>,
     /// Largest allocation of one DP solve \[bytes\].
@@ -128,7 +136,25 @@ pub fn plan(req: &Request, note: &dyn Fn(String)) -> Result<Vec<Planned>, SuiteE
         if let Some(n) = derived {
             note(format!("{}: {n}", arg.display()));
         }
-        let model = Model::new(vehicle);
+        let mut model = Model::new(vehicle);
+        // The start and ambient temperatures are the problem's: they edit the
+        // thermal model, so the DP and every strategy start from them.
+        match model.vehicle.engine.thermal.as_mut() {
+            Some(th) => {
+                if let Some(t) = req.engine_temp_start_k {
+                    th.temp_start_k = t;
+                }
+                if let Some(t) = req.ambient_k {
+                    th.ambient_k = t;
+                }
+            }
+            None if req.engine_temp_start_k.is_some() || req.ambient_k.is_some() => note(format!(
+                "{}: no engine thermal model, so --engine-temp-start and --ambient do not apply \
+                 (its engine is warm throughout)",
+                arg.display()
+            )),
+            None => {}
+        }
         let b = &model.vehicle.config.battery;
         crate::limits::check_soc_step("--soc-step", req.soc_step, b.soc_min, b.soc_max)
             .map_err(context(what.clone()))?;
@@ -175,6 +201,7 @@ pub fn plan(req: &Request, note: &dyn Fn(String)) -> Result<Vec<Planned>, SuiteE
             cycles: req.cycles.clone(),
             strategies: own,
             soc_step: req.soc_step,
+            temperature_step_k: req.temperature_step_k,
             tolerance: req.tolerance,
             settings: req.settings.clone(),
             max_memory_bytes: req.max_memory_bytes,

@@ -47,6 +47,7 @@ fn a_registered_strategy_runs_and_is_reported() {
         cycles: vec!["trip7".into()],
         strategies: ["dp", "greedy", "ecms-blended"].map(String::from).to_vec(),
         soc_step: 0.002,
+        temperature_step_k: Some(emsbench::solver::dp::TEMP_STEP_K),
         tolerance: None,
         settings: StrategySettings::default(),
         estimate_errors_pct: Vec::new(),

@@ -695,6 +695,9 @@ fn run(
         }),
         settings: settings_of(settings)?,
         soc_step,
+        temperature_step_k: Some(emsbench::solver::dp::TEMP_STEP_K),
+        engine_temp_start_k: None,
+        ambient_k: None,
         // As `emsbench run` without --tolerance: each DP's bracket reported.
         tolerance: None,
         max_memory_bytes: emsbench::limits::DEFAULT_MAX_MEMORY_BYTES,

@@ -7,6 +7,7 @@ use anyhow::Result;
 use super::common::*;
 use super::exit::*;
 use super::progress;
+use super::temperature::TemperatureArgs;
 use emsbench::vehicle::library;
 
 /// The benchmark: every cycle × strategy, scored against the DP optimum.
@@ -65,6 +66,8 @@ pub struct Args {
     /// measures the strategy, not the grid.
     #[command(flatten)]
     tolerance: ToleranceArgs,
+    #[command(flatten)]
+    temperature: TemperatureArgs,
     /// Largest allocation of one DP solve [GB] (default 8.6 GB = 8 GiB).
     #[arg(long, value_name = "GB")]
     max_memory: Option<f64>,
@@ -120,6 +123,12 @@ pub fn exec(a: &Args) -> Result<()> {
         }),
         settings: load_settings(a.settings.as_deref())?,
         soc_step: a.soc_step,
+        temperature_step_k: a.temperature.step_k()?,
+        engine_temp_start_k: a
+            .temperature
+            .check()
+            .map(|()| a.temperature.engine_temp_start)?,
+        ambient_k: a.temperature.ambient,
         tolerance: a.tolerance.get(None)?,
         max_memory_bytes: max_memory(a.max_memory)?,
         experiments: !a.no_experiments,

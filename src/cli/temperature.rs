@@ -42,22 +42,16 @@ impl TemperatureArgs {
     /// refused (naming the flag) for a car without one or a figure out of
     /// range.
     pub fn apply(&self, model: &mut Model) -> Result<()> {
+        self.check()?;
         let name = model.vehicle.config.name.clone();
         for (flag, value) in [
             ("--engine-temp-start", self.engine_temp_start),
             ("--ambient", self.ambient),
         ] {
-            let Some(t) = value else { continue };
             anyhow::ensure!(
-                model.vehicle.engine.thermal.is_some(),
+                value.is_none() || model.vehicle.engine.thermal.is_some(),
                 "{flag} needs a vehicle with an [engine.thermal] model; `{name}` has none (its \
                  engine is warm throughout)"
-            );
-            anyhow::ensure!(
-                t.is_finite() && TEMP_RANGE_K.contains(&t),
-                "{flag} is a temperature in kelvin between {} and {}, got {t}",
-                TEMP_RANGE_K.start(),
-                TEMP_RANGE_K.end()
             );
         }
         if let Some(th) = model.vehicle.engine.thermal.as_mut() {
@@ -67,6 +61,23 @@ impl TemperatureArgs {
             if let Some(t) = self.ambient {
                 th.ambient_k = t;
             }
+        }
+        Ok(())
+    }
+
+    /// The start and ambient temperatures in range, or which flag is not.
+    pub fn check(&self) -> Result<()> {
+        for (flag, value) in [
+            ("--engine-temp-start", self.engine_temp_start),
+            ("--ambient", self.ambient),
+        ] {
+            let Some(t) = value else { continue };
+            anyhow::ensure!(
+                t.is_finite() && TEMP_RANGE_K.contains(&t),
+                "{flag} is a temperature in kelvin between {} and {}, got {t}",
+                TEMP_RANGE_K.start(),
+                TEMP_RANGE_K.end()
+            );
         }
         Ok(())
     }

@@ -49,6 +49,9 @@ pub struct ReportInput<'a> {
     pub experiments: bool,
     /// DP grid spacing.
     pub soc_step: f64,
+    /// The DP's engine-temperature spacing \[K\] (a car with a thermal
+    /// model; `None`: the one-state DP).
+    pub temperature_step_k: Option<f64>,
     /// The model every case ran on.
     pub model: &'a Model,
     /// The cases.
@@ -137,19 +140,30 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
          figure below: `summary.csv`, `trajectories/`.\n\n",
     );
     if let Some(t) = &r.model.vehicle.engine.thermal {
-        // The temperature is a state of the simulator but not (yet) of the
-        // DP: say what the reference is on such a car.
+        // Say what the reference is on such a car.
         let _ = writeln!(
             md,
-            "**This car has an engine thermal model** (`[engine.thermal]`, start {:.1} K): the \
-             simulator carries the engine's temperature and divides each step's fuel by its \
-             efficiency coefficient, for every strategy. The DP does not carry the temperature \
-             yet (issue 31): it optimises the warm map's fuel and its path is then replayed \
-             through the temperature, so here the DP row is a good feasible path, not the \
-             optimum of the car — a strategy may end a little below it. Its lower bound, \
-             proven for the warm engine, still holds (a cold engine only burns more), so a \
-             strategy below that bound is still a defect.\n",
-            t.temp_start_k
+            "**This car has an engine thermal model** (`[engine.thermal]`, start {:.1} K, \
+             ambient {:.1} K): the simulator carries the engine's temperature and divides each \
+             step's fuel by its efficiency coefficient, for every strategy. {}\n",
+            t.temp_start_k,
+            t.ambient_k,
+            match r.temperature_step_k {
+                Some(step) => format!(
+                    "The DP carries the temperature as a state beside SoC and the engine's on/off \
+                     (a grid {step} K apart, the simulator's thermal model; \
+                     docs/multistate-dp.md), so its row is this car's optimum on its grids. Its \
+                     lower bound is the warm engine's — proven, since a cold engine only burns \
+                     more, but far below a cold start's optimum: such a case's bracket is wide \
+                     and says only that no strategy may burn less."
+                ),
+                None => "The DP ran without the temperature state (`--no-temperature-state`): it \
+                         optimises the warm map's fuel and its path is replayed through the \
+                         temperature, so here the DP row is a good feasible path, not the optimum \
+                         of the car — a strategy may end a little below it. Its lower bound, \
+                         proven for the warm engine, still holds."
+                    .to_string(),
+            }
         );
     }
 

@@ -245,6 +245,7 @@ pub(super) fn run_case(
                 soc_step: spec.soc_step,
                 max_memory_bytes: spec.max_memory_bytes,
                 tolerance: spec.tolerance,
+                temperature_step_k: spec.temperature_step_k,
                 ..DpSettings::default()
             };
             let p = Problem::from_tables(model, cycle, tables, spec.soc_step);

@@ -58,6 +58,9 @@ pub struct RunSpec {
     pub strategies: Vec<String>,
     /// DP grid spacing (of its first, uniform pass).
     pub soc_step: f64,
+    /// The DP's engine-temperature spacing \[K\] on a car with an engine
+    /// thermal model (`None`: the one-state DP, the warm map optimised).
+    pub temperature_step_k: Option<f64>,
     /// The tolerance the DP is certified to (refined until its bracket is
     /// within it); `None`: the bracket of the uniform grid, not refined.
     pub tolerance: Option<crate::solver::Tolerance>,

@@ -148,6 +148,7 @@ fn run_group(
         cycles: vec![g.cycle_spec.clone()],
         strategies: study.strategies.clone(),
         soc_step: study.soc_step,
+        temperature_step_k: Some(crate::solver::dp::TEMP_STEP_K),
         tolerance: study.tolerance,
         settings: (*g.settings).clone(),
         estimate_errors_pct: Vec::new(),

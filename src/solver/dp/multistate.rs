@@ -26,6 +26,9 @@
 //! the simulator, so the reported fuel is that of a real control sequence
 //! whatever the grid.
 //!
+//! A weighted objective (battery weights) adds each candidate's battery term
+//! at each grid point, as the one-state DP does.
+//!
 //! Each slow node's rows are computed by one task in a fixed order: the bits
 //! do not depend on the number of threads. The loop is the portable one (the
 //! one-state DP's vector kernel is for one row per stage).
@@ -318,7 +321,8 @@ fn backward(
         // Every candidate's next SoC from every grid point, located on the
         // grid (the same at every slow node): `None` where a limit is broken.
         let gr = &g;
-        let next_soc: Vec<Option<(usize, f64, f64)>> = (0..cands)
+        let weights = &settings.battery;
+        let next_soc: Vec<Option<(usize, f64, f64, f64)>> = (0..cands)
             .into_par_iter()
             .with_max_len(1)
             .flat_map_iter(|c| {
@@ -326,7 +330,13 @@ fn backward(
                 g.soc.iter().map(move |&s| {
                     p.battery.step(s, st.power_w[c], st.dt_s).ok().map(|b| {
                         let (cell, w) = g.locate(b.soc_next);
-                        (cell, w, b.soc_next)
+                        // A weighted objective's battery term at this point.
+                        let battery = if weights.is_zero() {
+                            0.0
+                        } else {
+                            weights.cost_g(b.loss_w, b.current_a, st.dt_s)
+                        };
+                        (cell, w, b.soc_next, battery)
                     })
                 })
             })
@@ -370,10 +380,10 @@ fn backward(
                         (b.soc, cost.sum::<f64>())
                     });
                     for (j, at) in next_soc[c * m..(c + 1) * m].iter().enumerate() {
-                        let Some((cell, w, s1)) = *at else {
+                        let Some((cell, w, s1, battery)) = *at else {
                             continue;
                         };
-                        let v = g.interp_at(&blended[..], cell, w, s1, bnode);
+                        let v = g.interp_at(&blended[..], cell, w, s1, bnode) + battery;
                         if v == f64::INFINITY {
                             continue;
                         }
@@ -394,7 +404,9 @@ fn backward(
             .flatten();
         let from = bn.map(|b| b.soc).or(lowest.map(|j| g.soc[j]));
         boundaries[k] = from.and_then(|next| {
-            let (soc, c, _) = boundary_candidate(p, k, next, &settings.battery)?;
+            let (soc, c, step_cost) = boundary_candidate(p, k, next, &settings.battery)?;
+            // The weighted objective's battery term of the step (0 for fuel alone).
+            let battery = step_cost - st.fuel_g[c];
             let on = st.engine_on(c);
             let e_next = usize::from(on && states == 2);
             let (mut y, mut corners) = (vec![0.0; dims], Vec::new());
@@ -412,7 +424,7 @@ fn backward(
                             None => jn[at + lowest.unwrap_or(0)],
                         };
                     }
-                    let f = st.fuel_g[c] / slow.fuel_divisor(k, x) + v;
+                    let f = st.fuel_g[c] / slow.fuel_divisor(k, x) + battery + v;
                     [f + if on { start_fuel } else { 0.0 }, f]
                 })
                 .collect();
@@ -524,8 +536,17 @@ fn forward(
             let start = if on && !on_prev { b.start_fuel } else { 0.0 };
             slow.next(k, &x, c, &mut y);
             b.slow.corners(&y, &mut corners);
-            let cost =
-                st.fuel_g[c] / div + start + b.value(k + 1, &corners, next_state, step.soc_next);
+            let battery = if settings.battery.is_zero() {
+                0.0
+            } else {
+                settings
+                    .battery
+                    .cost_g(step.loss_w, step.current_a, st.dt_s)
+            };
+            let cost = st.fuel_g[c] / div
+                + start
+                + battery
+                + b.value(k + 1, &corners, next_state, step.soc_next);
             if cost < f64::INFINITY
                 && best.is_none_or(|(bc, _, _)| cost.total_cmp(&bc) == std::cmp::Ordering::Less)
             {
