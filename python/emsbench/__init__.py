@@ -100,6 +100,7 @@ class Solution:
     path: np.ndarray | None = None
     soc_grid: np.ndarray | None = None
     cost_to_go: np.ndarray | None = field(default=None, repr=False)
+    temperature_grid: np.ndarray | None = None
     reason: str | None = None
 
     @property
@@ -194,6 +195,10 @@ def dp(
     wear_weight: float = 0.0,
     tolerance: float | None = None,
     tolerance_g: float | None = None,
+    temp_step: float | None = None,
+    temperature_state: bool = True,
+    engine_temp_start: float | None = None,
+    ambient: float | None = None,
 ) -> Solution:
     """The global optimum by dynamic programming on the SoC grid
     (``emsbench dp``), certified: beside its path's fuel a proven lower bound
@@ -213,11 +218,32 @@ def dp(
     (``Solution.certified``); ``ValueError`` for a tolerance <= 0 or NaN, and
     ``MemoryError``-like ``RuntimeError`` when memory runs out first.
 
+    On a car with an engine thermal model (``[engine.thermal]``) the engine
+    temperature is a DP state, on a grid ``temp_step`` K apart (default 2;
+    ``temperature_state=False``: the one-state DP of the warm map, its path
+    replayed through the temperature), started at ``engine_temp_start`` K (the
+    file's by default) with ``ambient`` K; ``cost_to_go`` is then
+    ``[stage, engine state, temperature, SoC point]`` with
+    ``Solution.temperature_grid`` [K].
+
     An infeasible problem is a Solution with status ``infeasible`` and its
     ``reason`` (no exception: it is a finding about the problem).
     """
     d = _emsbench.dp(
-        cycle, vehicle, soc_step, engine_state, max_memory_gb, cost_to_go, loss_weight, wear_weight, tolerance, tolerance_g
+        cycle,
+        vehicle,
+        soc_step,
+        engine_state,
+        max_memory_gb,
+        cost_to_go,
+        loss_weight,
+        wear_weight,
+        tolerance,
+        tolerance_g,
+        temp_step,
+        temperature_state,
+        engine_temp_start,
+        ambient,
     )
     report = d["report"]
     return Solution(
@@ -229,6 +255,7 @@ def dp(
         path=d["path"],
         soc_grid=d.get("soc_grid"),
         cost_to_go=d.get("cost_to_go"),
+        temperature_grid=d.get("temperature_grid"),
         reason=report.get("reason"),
     )
 

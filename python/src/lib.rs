@@ -464,9 +464,13 @@ fn default_settings(py: Python<'_>) -> PyResult<Py<PyAny>> {
 /// `report` (the CLI's `--json`), `trajectory` (when optimal), `path`, and with
 /// `cost_to_go` the stage × engine state × SoC array and its `soc_grid`. With
 /// `tolerance` (% ; floor `tolerance_g` grams, default 1) the DP is refined
-/// until its bracket is within it.
+/// until its bracket is within it. On a car with an engine thermal model the
+/// engine temperature is a DP state (`temp_step` K apart, default 2;
+/// `temperature_state=False` for the one-state DP of the warm map), started at
+/// `engine_temp_start` K (default the file's) with `ambient` K; `cost_to_go`
+/// is then stage × engine state × temperature × SoC, with `temperature_grid`.
 #[pyfunction]
-#[pyo3(signature = (cycle, vehicle = None, soc_step = 0.001, engine_state = true, max_memory_gb = None, cost_to_go = false, loss_weight = 0.0, wear_weight = 0.0, tolerance = None, tolerance_g = None))]
+#[pyo3(signature = (cycle, vehicle = None, soc_step = 0.001, engine_state = true, max_memory_gb = None, cost_to_go = false, loss_weight = 0.0, wear_weight = 0.0, tolerance = None, tolerance_g = None, temp_step = None, temperature_state = true, engine_temp_start = None, ambient = None))]
 #[allow(clippy::too_many_arguments)]
 fn dp<'py>(
     py: Python<'py>,
@@ -480,6 +484,10 @@ fn dp<'py>(
     wear_weight: f64,
     tolerance: Option<f64>,
     tolerance_g: Option<f64>,
+    temp_step: Option<f64>,
+    temperature_state: bool,
+    engine_temp_start: Option<f64>,
+    ambient: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let tolerance = match (tolerance, tolerance_g) {
         (None, None) => None,
@@ -499,7 +507,7 @@ fn dp<'py>(
         }
     };
     let cycle = cycle_of(cycle)?;
-    let model = model_of(py, vehicle)?;
+    let mut model: Model = (*model_of(py, vehicle)?).clone();
     let battery = emsbench::vehicle::BatteryWeights {
         loss_g_per_kj: loss_weight,
         wear_g_per_ah: wear_weight,
@@ -507,7 +515,47 @@ fn dp<'py>(
     battery
         .check("loss_weight / wear_weight")
         .map_err(value_error)?;
+    for (name, value) in [
+        ("engine_temp_start", engine_temp_start),
+        ("ambient", ambient),
+    ] {
+        let Some(t) = value else { continue };
+        if !(t.is_finite() && (150.0..=1000.0).contains(&t)) {
+            return Err(value_error(format!(
+                "{name} is a temperature in kelvin between 150 and 1000, got {t}"
+            )));
+        }
+        let Some(th) = model.vehicle.engine.thermal.as_mut() else {
+            return Err(value_error(format!(
+                "{name} needs a vehicle with an [engine.thermal] model; `{}` has none",
+                model.vehicle.config.name
+            )));
+        };
+        if name == "ambient" {
+            th.ambient_k = t;
+        } else {
+            th.temp_start_k = t;
+        }
+    }
+    let temperature_step_k = match (temperature_state, temp_step) {
+        (false, Some(_)) => {
+            return Err(value_error(
+                "temp_step is the temperature state's spacing: not with temperature_state=False",
+            ))
+        }
+        (false, None) => None,
+        (true, step) => {
+            let step = step.unwrap_or(emsbench::solver::dp::TEMP_STEP_K);
+            if !(step.is_finite() && step > 0.0 && step <= 50.0) {
+                return Err(value_error(format!(
+                    "temp_step is the DP's temperature spacing in kelvin, > 0 and at most 50, got {step}"
+                )));
+            }
+            Some(step)
+        }
+    };
     let settings = DpSettings {
+        temperature_step_k,
         battery,
         soc_step,
         engine_state,
@@ -539,6 +587,17 @@ fn dp<'py>(
     }
     if let Some(c) = run.solution.cost_to_go {
         d.set_item("soc_grid", c.soc.into_pyarray(py))?;
+        d.set_item("cost_to_go", c.values.into_pyarray(py))?;
+    }
+    if let Some(c) = run.solution.slow_cost_to_go {
+        d.set_item("soc_grid", c.soc.into_pyarray(py))?;
+        for a in &c.axes {
+            let key = match a.name {
+                "engine_temp" => "temperature_grid".to_string(),
+                other => format!("{other}_grid"),
+            };
+            d.set_item(key, a.nodes.clone().into_pyarray(py))?;
+        }
         d.set_item("cost_to_go", c.values.into_pyarray(py))?;
     }
     Ok(d)

@@ -252,3 +252,22 @@ def test_run_writes_the_report(tmp_path):
     # An occupied directory is refused (a run never overwrites another).
     with pytest.raises(Exception, match="already"):
         emsbench.run(tmp_path / "r", vehicles=["toyota-prius-like", "v60-phev-like"], cycles=["udds"], experiments=False)
+
+
+def test_thermal_dp_has_a_temperature_axis():
+    # The thermal Sonata: the engine temperature is a DP state.
+    cold = emsbench.dp("udds", "hyundai-sonata-fastsim", soc_step=0.005, cost_to_go=True, temp_step=10.0)
+    t = cold.temperature_grid
+    assert t is not None and len(t) >= 2 and (np.diff(t) > 0).all()
+    j = cold.cost_to_go
+    assert j.shape == (emsbench.Cycle.builtin("udds").steps + 1, 2, len(t), len(cold.soc_grid))
+    assert j.dtype == np.float32 and not np.isnan(j).any()
+    assert cold.report["temperature_points"] == len(t)
+    hot = emsbench.dp("udds", "hyundai-sonata-fastsim", soc_step=0.005, temp_step=10.0, engine_temp_start=363.0)
+    assert hot.fuel_g < cold.fuel_g
+    one = emsbench.dp("udds", "hyundai-sonata-fastsim", soc_step=0.005, temperature_state=False)
+    assert one.temperature_grid is None and one.report["temperature_points"] is None
+    with pytest.raises(ValueError, match="engine_temp_start"):
+        emsbench.dp("udds", "toyota-prius-like", engine_temp_start=363.0)
+    with pytest.raises(ValueError, match="temp_step"):
+        emsbench.dp("udds", "hyundai-sonata-fastsim", temp_step=-1.0)

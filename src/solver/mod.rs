@@ -8,7 +8,7 @@ pub mod thermal;
 
 pub use dp::{
     memory_estimate, solve as solve_dp, solve_certified, Certificate, CertifyError, CostToGo,
-    DpError, DpSettings, DpSolution, DpStatus, LowerBound, Tolerance, Unavailable,
+    DpError, DpSettings, DpSolution, DpStatus, LowerBound, SlowCostToGo, Tolerance, Unavailable,
 };
 pub use pmp::{shoot as shoot_pmp, PmpPolicy, PmpSettings, PmpSolution, PmpStatus};
 pub use problem::{Problem, ProblemError, ProblemFile};

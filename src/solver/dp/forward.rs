@@ -45,6 +45,7 @@ pub(super) fn forward(
         cost_to_go: None,
         certificate: None,
         slow_axes: Vec::new(),
+        slow_cost_to_go: None,
     };
     if cost_to_go_g == f64::INFINITY {
         let end = (n, p.steps[n - 1].t_s + p.steps[n - 1].dt_s);

@@ -245,6 +245,23 @@ pub struct DpSolution {
     /// The slow states' axes of an n-state solve ([`solve_with_slow_states`]:
     /// the engine temperature's), empty for the one-state DP.
     pub slow_axes: Vec<Axis>,
+    /// The cost-to-go of an n-state solve, when
+    /// [`DpSettings::keep_cost_to_go`].
+    pub slow_cost_to_go: Option<SlowCostToGo>,
+}
+
+/// The n-state DP's cost-to-go \[g\]: `[stage, engine state, slow axis 1, …,
+/// slow axis n, SoC point]` (for the engine temperature: `[stage, engine
+/// state, temperature, SoC]`), `+∞` where the constraints cannot be met, in
+/// f32 as the solver keeps it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlowCostToGo {
+    /// The SoC of each grid point.
+    pub soc: Vec<f64>,
+    /// Each slow axis's nodes.
+    pub axes: Vec<Axis>,
+    /// The values.
+    pub values: ndarray::ArrayD<f32>,
 }
 
 /// The DP's cost-to-go `J_k(SoC, engine state)` \[g\] on its grid: stage
@@ -317,7 +334,10 @@ pub fn solve_with_slow_states(
     slow: &dyn SlowStates,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<DpSolution, DpError> {
-    let (mut sol, _) = multistate::solve(p, settings, slow, progress)?;
+    let (mut sol, b) = multistate::solve(p, settings, slow, progress)?;
+    if settings.keep_cost_to_go {
+        sol.slow_cost_to_go = Some(b.into_cost_to_go(p.steps.len()));
+    }
     if settings.certify {
         sol.certificate = Some(certify::bound_of_path(p, settings, &sol));
     }

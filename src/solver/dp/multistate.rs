@@ -203,6 +203,30 @@ impl MultiBackward {
         self.grid.interp_at(&Cell { i, a, b }, i, w, s, bnode)
     }
 
+    /// The history as `[stage, engine state, slow axes…, SoC]` (`n` steps).
+    pub(super) fn into_cost_to_go(self, n: usize) -> super::SlowCostToGo {
+        let mut shape = vec![n + 1];
+        shape.extend(self.slow.axes.iter().map(|a| a.nodes.len()));
+        shape.extend([self.states, self.grid.m]);
+        let dims = shape.len();
+        let stored = ndarray::ArrayD::from_shape_vec(shape, self.history)
+            .expect("the history holds (N+1) × slow nodes × states × SoC points values");
+        // Stored slow-major (each slow node's rows together); handed over with
+        // the engine state second, as the one-state cost-to-go has it.
+        let mut order: Vec<usize> = vec![0, dims - 2];
+        order.extend(1..dims - 2);
+        order.push(dims - 1);
+        let values = stored
+            .permuted_axes(order)
+            .as_standard_layout()
+            .into_owned();
+        super::SlowCostToGo {
+            soc: self.grid.soc,
+            axes: self.slow.axes,
+            values,
+        }
+    }
+
     /// `∂J_k/∂SoC` at the corners, where every corner's is finite.
     fn slope(&self, k: usize, corners: &[(usize, f64)], state: usize, s: f64) -> Option<f64> {
         let mut v = 0.0;
@@ -481,6 +505,7 @@ fn forward(
         cost_to_go: None,
         certificate: None,
         slow_axes: b.slow.axes.clone(),
+        slow_cost_to_go: None,
     };
     if cost_to_go_g == f64::INFINITY {
         // Feasibility is the one-state problem's: its pass says why.
