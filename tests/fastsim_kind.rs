@@ -69,7 +69,7 @@ fn the_fastsim_candidates_are_fastsims_equations() {
             let el = s.p_in_w / p.motor_curve.efficiency_at(s.p_in_w) + aux;
             let eta_b = p.battery_efficiency_at(el);
             assert!((t.power_w[i] - el / eta_b).abs() < 1e-6, "{}", t.power_w[i]);
-            assert_eq!(t.fuel_g[i], 0.0);
+            assert!(t.fuel_g[i].abs() < 1e-300, "{}", t.fuel_g[i]);
             driving += 1;
         }
         // Engine on at each level: FASTSim's fuel power over the step.

@@ -280,12 +280,12 @@ fn the_fastsim_layout_replays_fastsims_fuel_and_battery_step_by_step() {
             // FASTSim's auxiliaries are on the battery unless it cannot give
             // them, then on the engine (AuxOnResPriority).
             let fc_aux = s[12];
-            let fuel = if s[4] == 1.0 {
+            let fuel = if s[4] > 0.5 {
                 p.engine_fuel_w(s[3] + fc_aux) / s[11]
             } else {
                 0.0
             };
-            let em_el = if s[5] == 0.0 {
+            let em_el = if s[5].abs() < f64::MIN_POSITIVE {
                 0.0
             } else {
                 p.motor_electrical_w(s[5])
