@@ -3,6 +3,7 @@
 
 mod ecms;
 mod external;
+mod rgwdb;
 mod rule_cdcs;
 
 pub use ecms::{
@@ -10,6 +11,7 @@ pub use ecms::{
     Restriction,
 };
 pub use external::{External, ExternalSettings, PROTOCOL_VERSION};
+pub use rgwdb::FastsimRgwdb;
 pub use rule_cdcs::{RuleCdcs, RuleCdcsSettings};
 
 use serde::{Deserialize, Serialize};
@@ -65,13 +67,14 @@ impl StrategySettings {
 
 /// Names accepted by [`build`] (causal strategies; `pmp` and `dp` need the whole
 /// cycle and are run by their solvers).
-pub const NAMES: [&str; 6] = [
+pub const NAMES: [&str; 7] = [
     "rule-cdcs",
     "ecms-blended",
     "ecms-cdcs",
     "ecms-const",
     "aecms",
     "ecms-battery",
+    rgwdb::NAME,
 ];
 
 /// Builds a strategy by name; `s_const` is the factor of `ecms-const`.
@@ -88,6 +91,7 @@ pub fn build(
         "ecms-cdcs" => ecms(EcmsMode::Cdcs),
         "aecms" => ecms(EcmsMode::Adaptive),
         "ecms-battery" => ecms(EcmsMode::BatteryAware),
+        rgwdb::NAME => Ok(Box::new(FastsimRgwdb::new())),
         "ecms-const" => match s_const {
             Some(s) if s.is_finite() && s >= 0.0 => ecms(EcmsMode::Const(s)),
             Some(s) => Err(StrategyError::BadFactor(s)),
