@@ -51,6 +51,11 @@ pub struct CycleScore {
     /// Whether the cycle counts in the % headline (the DP burns at least
     /// [`MIN_DP_FUEL_G`]; else its gap counts in grams).
     pub scored_in_pct: bool,
+    /// Steps of the cycle.
+    pub steps: usize,
+    /// Wall time of the controller's case \[s\] (the simulation with every
+    /// decision; for a process, its start and every message).
+    pub runtime_s: f64,
     /// The constraints the controller broke (the battery's limits cannot be:
     /// a choice beyond them fails the case).
     pub violations: Vec<String>,
@@ -77,6 +82,9 @@ pub struct Overall {
     pub gap_g_unscored: f64,
     /// Violations over all cycles.
     pub violations: usize,
+    /// Decisions per second of the controller over the finished cycles (the
+    /// cases ran on the run's threads, several at once).
+    pub steps_per_s: Option<f64>,
     /// Every cycle finished, none failed.
     pub complete: bool,
 }
@@ -151,6 +159,8 @@ impl ScoreCard {
                     gap_pct: r.and_then(|r| r.gap_pct),
                     gap_max_pct: r.and_then(|r| r.gap_max_pct),
                     scored_in_pct: dp_fuel.is_some_and(scored_in_pct),
+                    steps: t.cycle.steps(),
+                    runtime_s: r.map_or(0.0, |r| r.runtime_s),
                     violations,
                 }
             })
@@ -210,7 +220,7 @@ impl ScoreCard {
             o.gap_g_unscored
         ));
         md.push_str(&format!(
-            "- Finished {} of {} cycles{}{}.\n- Constraint violations: {}.\n\n",
+            "- Finished {} of {} cycles{}{}.\n- Constraint violations: {}.\n- Controller speed: {} steps/s per case.\n\n",
             o.ok,
             o.cycles,
             if o.failed.is_empty() {
@@ -226,7 +236,8 @@ impl ScoreCard {
                     o.cannot_follow.join(", ")
                 )
             },
-            o.violations
+            o.violations,
+            o.steps_per_s.map_or("—".into(), |v| format!("{v:.0}"))
         ));
         md.push_str(
             "## Per cycle\n\n| cycle | km | status | DP g | lower bound g | fuel g | corrected g | SoC end | gap g | gap % (to bound) | violations |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
@@ -340,5 +351,10 @@ fn overall(cycles: &[CycleScore]) -> Overall {
             .filter_map(|c| c.gap_g)
             .sum(),
         violations: cycles.iter().map(|c| c.violations.len()).sum(),
+        steps_per_s: {
+            let ok = cycles.iter().filter(|c| c.status == "ok");
+            let (n, t) = ok.fold((0usize, 0.0), |(n, t), c| (n + c.steps, t + c.runtime_s));
+            (t > 0.0).then(|| n as f64 / t)
+        },
     }
 }
