@@ -8,6 +8,7 @@ use anyhow::Result;
 use super::common::*;
 use super::exit::Exit2;
 use super::progress;
+use super::temperature::TemperatureArgs;
 use emsbench::model::Model;
 use emsbench::score::{self, Controller, ScoreSpec, TestSetSpec};
 use emsbench::strategy::ExternalSettings;
@@ -78,6 +79,8 @@ pub struct Args {
     soc_step: f64,
     #[command(flatten)]
     tolerance: ToleranceArgs,
+    #[command(flatten)]
+    temperature: TemperatureArgs,
     /// Largest allocation of one DP solve [GB].
     #[arg(long, value_name = "GB")]
     max_memory: Option<f64>,
@@ -97,7 +100,8 @@ pub fn exec(a: &Args) -> Result<()> {
         emsbench::limits::check_soc("--soc-init", soc, b.soc_min, b.soc_max)?;
         vehicle.config.battery.soc_init = soc;
     }
-    let model = Model::new(vehicle);
+    let mut model = Model::new(vehicle);
+    a.temperature.apply(&mut model)?;
     check_soc_step(&model, a.soc_step)?;
     anyhow::ensure!(
         a.step_timeout.is_finite() && a.step_timeout > 0.0 && a.step_timeout <= 3600.0,
@@ -125,6 +129,7 @@ pub fn exec(a: &Args) -> Result<()> {
         },
         controller,
         soc_step: a.soc_step,
+        temperature_step_k: a.temperature.step_k()?,
         tolerance: a.tolerance.get(None)?,
         max_memory_bytes: max_memory(a.max_memory)?,
         settings: load_settings(a.settings.as_deref())?,

@@ -63,6 +63,9 @@ pub struct ScoreSpec {
     pub controller: Controller,
     /// The DP's SoC step (of its first pass).
     pub soc_step: f64,
+    /// The DP's engine-temperature spacing \[K\] on a car with an engine
+    /// thermal model (`None`: the one-state DP).
+    pub temperature_step_k: Option<f64>,
     /// The tolerance the DP is certified to (`None`: its uniform grid's bracket).
     pub tolerance: Option<crate::solver::Tolerance>,
     /// Largest allocation of one DP solve \[bytes\].
@@ -153,6 +156,7 @@ pub fn score(
         cycles: specs,
         strategies: vec!["dp".into(), name.clone()],
         soc_step: spec.soc_step,
+        temperature_step_k: spec.temperature_step_k,
         tolerance: spec.tolerance,
         settings: spec.settings.clone(),
         estimate_errors_pct: Vec::new(),

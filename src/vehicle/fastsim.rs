@@ -390,7 +390,7 @@ impl FastsimFile {
         };
         Ok((
             (lerp(c), lerp(-c)),
-            format!("{how} at ±{c:.2} C (clamped to its grid as FASTSim does)"),
+            format!("{how} and ±{c:.2} C (clamped to its grid as FASTSim does)"),
         ))
     }
 
