@@ -163,3 +163,69 @@ fn a_car_without_a_thermal_model_solves_the_one_state_problem_bit_for_bit() {
     assert_eq!(with.fuel_g.to_bits(), without.fuel_g.to_bits());
     assert_eq!(with.soc, without.soc);
 }
+
+/// An exported problem carries the car's thermal model and each step's
+/// engine flow, so `dp --problem` solves the n-state problem `dp --cycle`
+/// solved: the same fuel, bit for bit, cold and hot.
+#[test]
+fn an_exported_thermal_problem_solves_to_the_same_bits_as_the_cycle() {
+    let c = head("udds", 300);
+    let settings = DpSettings {
+        soc_step: 0.002,
+        temperature_step_k: Some(4.0),
+        ..DpSettings::default()
+    };
+    for start_k in [295.15, 363.0] {
+        let m = with_start(start_k);
+        let (problem, run) =
+            solver::dp_on_cycle(&m, &c, &settings, &|_| {}, Instant::now()).unwrap();
+        let direct = run.solution;
+        assert!(!direct.slow_axes.is_empty(), "the thermal state was solved");
+        let text = serde_json::to_string(&problem.to_file()).unwrap();
+        assert!(text.contains("\"thermal\""), "the export carries the model");
+        let back = solver::Problem::from_json(&text, "p.json").unwrap();
+        let again = solver::solve_problem(&back, &settings, &|_| {}).unwrap();
+        assert_eq!(direct.path, again.path, "start {start_k} K");
+        let (a, b) = (
+            direct.metrics(&problem).unwrap(),
+            again.metrics(&back).unwrap(),
+        );
+        assert_eq!(a.fuel_g.to_bits(), b.fuel_g.to_bits(), "start {start_k} K");
+    }
+}
+
+/// An edit that breaks a problem file.
+type Edit = fn(&mut serde_json::Value);
+
+/// A broken thermal field in a problem file is refused with the field named.
+#[test]
+fn a_problem_with_bad_thermal_fields_names_the_field() {
+    let c = head("udds", 60);
+    let problem = solver::Problem::build(&with_start(295.15), &c, 0.002).unwrap();
+    let good: serde_json::Value = serde_json::to_value(problem.to_file()).unwrap();
+    let cases: [(&str, Edit); 3] = [
+        ("steps[3].thermal", |v| {
+            v["steps"][3]
+                .as_object_mut()
+                .unwrap()
+                .remove("thermal")
+                .unwrap();
+        }),
+        ("speed_mps", |v| {
+            v["steps"][5]["thermal"]["speed_mps"] = serde_json::json!(-1.0);
+        }),
+        ("temp_start_k", |v| {
+            v["thermal"]["temp_start_k"] = serde_json::json!(-5.0);
+        }),
+    ];
+    for (field, edit) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        let err = solver::Problem::from_json(&v.to_string(), "p.json")
+            .err()
+            .unwrap_or_else(|| panic!("{field}: accepted"))
+            .to_string();
+        assert!(err.contains(field), "{field}: {err}");
+        assert!(err.contains("p.json"), "{err}");
+    }
+}

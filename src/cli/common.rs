@@ -117,12 +117,22 @@ impl ToleranceArgs {
 pub fn warn_bracket(sol: &solver::DpSolution) {
     let tolerance = sol.certificate.as_ref().and_then(|c| c.tolerance);
     if let (None, Some(b)) = (tolerance, sol.bracket_pct()) {
-        if b > 100.0 * emsbench::limits::GRID_TOLERANCE_WARN {
+        if b > 100.0 * emsbench::limits::GRID_TOLERANCE_WARN && sol.slow_axes.is_empty() {
             eprintln!(
                 "warning: the DP's path at --soc-step {} may lie up to {b:.1} % above the optimum \
                  (its bracket: fuel against the proven lower bound); `--tolerance 0.3` refines it \
                  to 0.3 %",
                 sol.soc_step
+            );
+        } else if b > 100.0 * emsbench::limits::GRID_TOLERANCE_WARN {
+            // The n-state DP: the bound is the warm engine's, so a cold
+            // start's bracket holds the cold start's own cost, which no grid
+            // refines away.
+            eprintln!(
+                "note: the bracket is {b:.1} %: the lower bound is the warm engine's (it holds, a \
+                 cold engine only burns more), so the bracket includes what the cold start costs; \
+                 its convergence in the grid is `--temp-step` and `--soc-step` \
+                 (docs/multistate-dp.md)"
             );
         }
     }

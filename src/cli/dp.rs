@@ -86,11 +86,10 @@ pub fn exec(a: &Args) -> Result<()> {
                 p.soc.step = step;
             }
             settings.soc_step = p.soc.step;
+            a.temperature.apply_to_problem(&mut p, path)?;
             solver::dp::check(&p, &settings)?;
             bar = progress::steps_bar(p.steps.len(), "dp backward");
-            let sol = solver::solve_certified(&p, &settings, settings.tolerance, &|done| {
-                bar.set_position(done as u64)
-            })?;
+            let sol = solver::solve_problem(&p, &settings, &|done| bar.set_position(done as u64))?;
             (p, sol, None)
         }
         (None, Some(spec)) => {

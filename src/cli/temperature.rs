@@ -4,9 +4,13 @@
 //! DP and every strategy's simulation start from the same state) and the DP's
 //! temperature grid.
 
+use std::path::Path;
+
 use anyhow::Result;
 
 use emsbench::model::Model;
+use emsbench::solver::Problem;
+use emsbench::vehicle::thermal::EngineThermal;
 
 /// Temperatures a thermal model takes \[K\]: from a polar winter to far
 /// above any coolant.
@@ -42,25 +46,42 @@ impl TemperatureArgs {
     /// refused (naming the flag) for a car without one or a figure out of
     /// range.
     pub fn apply(&self, model: &mut Model) -> Result<()> {
-        self.check()?;
         let name = model.vehicle.config.name.clone();
-        for (flag, value) in [
-            ("--engine-temp-start", self.engine_temp_start),
-            ("--ambient", self.ambient),
-        ] {
-            anyhow::ensure!(
-                value.is_none() || model.vehicle.engine.thermal.is_some(),
-                "{flag} needs a vehicle with an [engine.thermal] model; `{name}` has none (its \
-                 engine is warm throughout)"
-            );
+        self.set(model.vehicle.engine.thermal.as_mut(), || {
+            format!("a vehicle with an [engine.thermal] model; `{name}` has none (its engine is warm throughout)")
+        })
+    }
+
+    /// Applies them to an exported problem's thermal model (`dp --problem`),
+    /// refused for a problem without one.
+    pub fn apply_to_problem(&self, problem: &mut Problem, file: &Path) -> Result<()> {
+        self.set(problem.engine_thermal.as_mut(), || {
+            format!(
+                "a problem with a `thermal` model; {} has none (exported from a car without \
+                 [engine.thermal])",
+                file.display()
+            )
+        })
+    }
+
+    /// Sets the start and ambient on `thermal`; `needs` says what a flag
+    /// needs where there is no thermal model.
+    fn set(&self, thermal: Option<&mut EngineThermal>, needs: impl Fn() -> String) -> Result<()> {
+        self.check()?;
+        let Some(th) = thermal else {
+            for (flag, value) in [
+                ("--engine-temp-start", self.engine_temp_start),
+                ("--ambient", self.ambient),
+            ] {
+                anyhow::ensure!(value.is_none(), "{flag} needs {}", needs());
+            }
+            return Ok(());
+        };
+        if let Some(t) = self.engine_temp_start {
+            th.temp_start_k = t;
         }
-        if let Some(th) = model.vehicle.engine.thermal.as_mut() {
-            if let Some(t) = self.engine_temp_start {
-                th.temp_start_k = t;
-            }
-            if let Some(t) = self.ambient {
-                th.ambient_k = t;
-            }
+        if let Some(t) = self.ambient {
+            th.ambient_k = t;
         }
         Ok(())
     }

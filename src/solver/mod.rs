@@ -29,6 +29,29 @@ pub struct DpRun {
     pub run: Option<SimResult>,
 }
 
+/// Solves `problem` as its settings say: over SoC × engine temperature where
+/// the problem has an engine thermal model and `settings.temperature_step_k`
+/// a spacing (the n-state DP), else the one-state DP, certified with
+/// `settings.certify` (refined to `settings.tolerance`). The one dispatch of
+/// `emsbench dp --cycle`, `dp --problem`, `run` and Python.
+pub fn solve_problem(
+    problem: &Problem,
+    settings: &DpSettings,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DpSolution, DpRunError> {
+    let temperature = settings
+        .temperature_step_k
+        .and_then(|step| thermal::EngineTemperature::new(problem, step));
+    Ok(if let Some(slow) = &temperature {
+        // A car with an engine thermal model: the temperature is a DP state.
+        dp::solve_with_slow_states(problem, settings, slow, progress)?
+    } else if settings.certify {
+        solve_certified(problem, settings, settings.tolerance, progress)?
+    } else {
+        solve_dp(problem, settings, progress)?
+    })
+}
+
 /// Why a DP run did not finish.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -59,17 +82,7 @@ pub fn solve_dp_and_replay(
     progress: &(dyn Fn(usize) + Sync),
     started: std::time::Instant,
 ) -> Result<DpRun, DpRunError> {
-    let temperature = settings.temperature_step_k.and_then(|step| {
-        thermal::EngineTemperature::new(model, cycle, tables, problem, None, step)
-    });
-    let solution = if let Some(slow) = &temperature {
-        // A car with an engine thermal model: the temperature is a DP state.
-        dp::solve_with_slow_states(problem, settings, slow, progress)?
-    } else if settings.certify {
-        solve_certified(problem, settings, settings.tolerance, progress)?
-    } else {
-        solve_dp(problem, settings, progress)?
-    };
+    let solution = solve_problem(problem, settings, progress)?;
     let run = match solution.status {
         DpStatus::Optimal => {
             let mut replay = Replay::new(

@@ -5,12 +5,17 @@
 //! (`emsbench.problem.v1`, documented in docs/problem-format.md) so that an external
 //! solver can solve the identical problem. `emsbench dp --problem FILE` reads it back.
 
+mod thermal;
+
 use serde::{Deserialize, Serialize};
+
+pub use thermal::{StepThermal, StepThermalSpec};
 
 use crate::cycle::DriveCycle;
 use crate::model::{CandidateTable, Model, TablesError};
 use crate::vehicle::table::Table1;
-use crate::vehicle::Battery;
+use crate::vehicle::thermal::EngineThermal;
+use crate::vehicle::{Battery, EngineThermalConfig};
 
 /// The format tag of the JSON export.
 pub const FORMAT: &str = "emsbench.problem.v1";
@@ -67,6 +72,9 @@ pub struct ProblemStep {
     pub power_w: Vec<f64>,
     /// Engine flag per candidate.
     pub engine_on: Vec<bool>,
+    /// The engine temperature's data of the step (with the file's `thermal`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<StepThermalSpec>,
 }
 
 /// The exported problem file.
@@ -87,6 +95,11 @@ pub struct ProblemFile {
     pub fuel_lhv_j_per_g: f64,
     /// Fuel density [g/L], for L/100 km.
     pub fuel_density_g_per_l: f64,
+    /// The engine's thermal model (a car with `[engine.thermal]`: the
+    /// temperature is a state of the problem; its start and ambient those of
+    /// the run that wrote the file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal: Option<EngineThermalConfig>,
     /// Steps in time order.
     pub steps: Vec<ProblemStep>,
 }
@@ -106,6 +119,9 @@ pub struct Problem {
     pub fuel_lhv_j_per_g: f64,
     /// Fuel density [g/L].
     pub fuel_density_g_per_l: f64,
+    /// The engine's thermal model, its start temperature the problem's; with
+    /// it every step carries its [`StepThermal`].
+    pub engine_thermal: Option<EngineThermal>,
     /// Steps.
     pub steps: Vec<SolverStep>,
 }
@@ -137,6 +153,8 @@ pub struct SolverStep {
     /// The Pareto staircase of each engine block: candidates not dominated by one
     /// with less or equal power and less or equal fuel (see the DP's pruning rule).
     pub pareto: Block,
+    /// The engine temperature's data (a problem with an engine thermal model).
+    pub thermal: Option<StepThermal>,
 }
 
 /// Candidates of a step as the DP's pruned inner loop reads them: engine-off block
@@ -207,6 +225,7 @@ impl SolverStep {
             on_split,
             index: order.iter().map(|&c| c as u16).collect(),
             pareto,
+            thermal: None,
         }
     }
 
@@ -272,14 +291,30 @@ impl Problem {
             .enumerate()
             .map(|(k, t)| {
                 let d = t.demand.speed_mps * t.dt_s();
-                SolverStep::new(
+                let mut step = SolverStep::new(
                     cycle.time_s()[k],
                     t.dt_s(),
                     d,
                     &t.fuel_g,
                     &t.power_w,
                     &t.engine_on,
-                )
+                );
+                if v.engine.thermal.is_some() {
+                    // What the temperature's dynamics read of each candidate.
+                    let (fuel_w, shaft_w): (Vec<f64>, Vec<f64>) = (0..t.len())
+                        .map(|i| {
+                            let op = t.operating_point_on(&model.powertrain, i);
+                            (op.fuel_w, op.engine_torque_nm * op.engine_radps)
+                        })
+                        .unzip();
+                    step.thermal = Some(StepThermal::permuted(
+                        cycle.speed_mps()[k],
+                        &fuel_w,
+                        &shaft_w,
+                        &step.index,
+                    ));
+                }
+                step
             })
             .collect();
         Problem {
@@ -295,6 +330,7 @@ impl Problem {
             engine_start_fuel_g: v.engine.start_fuel_g,
             fuel_lhv_j_per_g: v.engine.lhv_j_per_g,
             fuel_density_g_per_l: v.engine.density_g_per_l,
+            engine_thermal: v.engine.thermal,
             steps,
         }
     }
@@ -318,6 +354,7 @@ impl Problem {
             engine_start_fuel_g: self.engine_start_fuel_g,
             fuel_lhv_j_per_g: self.fuel_lhv_j_per_g,
             fuel_density_g_per_l: self.fuel_density_g_per_l,
+            thermal: self.engine_thermal.as_ref().map(EngineThermal::to_config),
             // Candidates in their original (candidate-table) order, so that indices
             // in the file are the table's.
             steps: self
@@ -340,6 +377,7 @@ impl Problem {
                         fuel_g,
                         power_w,
                         engine_on,
+                        thermal: s.thermal.as_ref().map(|t| t.to_spec(&s.index)),
                     }
                 })
                 .collect(),
@@ -424,6 +462,9 @@ impl Problem {
         if f.steps.is_empty() {
             return Err(bad("steps", "no steps".into()));
         }
+        if let Some(th) = &f.thermal {
+            th.check(file).map_err(|e| bad("thermal", e.to_string()))?;
+        }
         let mut steps = Vec::with_capacity(f.steps.len());
         for (k, st) in f.steps.into_iter().enumerate() {
             let field = |name: &str| format!("steps[{k}].{name}");
@@ -463,14 +504,34 @@ impl Problem {
                     "fuel must be finite and ≥ 0, power finite".into(),
                 ));
             }
-            steps.push(SolverStep::new(
+            let mut step = SolverStep::new(
                 st.t_s,
                 st.dt_s,
                 st.distance_m,
                 &st.fuel_g,
                 &st.power_w,
                 &st.engine_on,
-            ));
+            );
+            step.thermal =
+                match (&f.thermal, &st.thermal) {
+                    (Some(_), Some(t)) => Some(StepThermal::from_spec(t, &step.index).map_err(
+                        |(name, reason)| bad(&field(&format!("thermal.{name}")), reason),
+                    )?),
+                    (Some(_), None) => {
+                        return Err(bad(
+                            &field("thermal"),
+                            "missing: a problem with a `thermal` model gives every step's".into(),
+                        ))
+                    }
+                    (None, Some(_)) => {
+                        return Err(bad(
+                            &field("thermal"),
+                            "given, but the problem has no `thermal` model".into(),
+                        ))
+                    }
+                    (None, None) => None,
+                };
+            steps.push(step);
         }
         let battery = Battery {
             capacity_ah: b.capacity_ah,
@@ -491,6 +552,7 @@ impl Problem {
             engine_start_fuel_g: f.engine_start_fuel_g,
             fuel_lhv_j_per_g: f.fuel_lhv_j_per_g,
             fuel_density_g_per_l: f.fuel_density_g_per_l,
+            engine_thermal: f.thermal.as_ref().map(EngineThermal::from_config),
             steps,
         })
     }

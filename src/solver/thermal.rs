@@ -12,12 +12,10 @@
 //! dt_{k+1})` for the candidate `c` of step `k`, and `T_0 = step(θ_0, 0, 0,
 //! v_0, dt_0)` from the start temperature `θ_0` (nothing burnt before).
 
-use crate::cycle::DriveCycle;
-use crate::model::{CandidateTable, Model};
 use crate::vehicle::thermal::EngineThermal;
 
 use super::dp::{Axis, SlowStates};
-use super::problem::Problem;
+use super::problem::{Problem, StepThermal};
 
 /// The default spacing of the DP's temperature grid \[K\] (its convergence in
 /// docs/multistate-dp.md).
@@ -28,50 +26,33 @@ pub const TEMP_STEP_K: f64 = 2.0;
 pub const TEMP_HEADROOM_K: f64 = 10.0;
 
 /// The engine temperature's dynamics per step and candidate of a problem.
-pub struct EngineTemperature {
+pub struct EngineTemperature<'a> {
     model: EngineThermal,
     axes: Vec<Axis>,
     /// `T_0` \[K\].
     start_k: f64,
-    /// Speed at the start of each step \[m/s\] and its length \[s\].
-    speed_mps: Vec<f64>,
+    /// Per step (the problem's own: the speed at its start, the warm engine's
+    /// fuel and shaft power per candidate in the solver's order).
+    steps: Vec<&'a StepThermal>,
     dt_s: Vec<f64>,
-    /// Per step and candidate (the problem's solver order): the warm engine's
-    /// fuel power and its shaft power \[W\] (0 with the engine off).
-    fuel_w: Vec<Vec<f64>>,
-    shaft_w: Vec<Vec<f64>>,
 }
 
-impl EngineTemperature {
-    /// The engine temperature of `model` on `problem` (built from `tables` of
-    /// `cycle`), started at `temp_start_k` (the model's own start without),
-    /// on a grid of spacing `step_k`; `None` for a car without a thermal model.
-    pub fn new(
-        model: &Model,
-        cycle: &DriveCycle,
-        tables: &[CandidateTable],
-        problem: &Problem,
-        temp_start_k: Option<f64>,
-        step_k: f64,
-    ) -> Option<Self> {
-        let th = model.vehicle.engine.thermal?;
-        let theta0 = temp_start_k.unwrap_or(th.temp_start_k);
-        let speed_mps: Vec<f64> = cycle.speed_mps()[..tables.len()].to_vec();
-        let dt_s: Vec<f64> = tables.iter().map(CandidateTable::dt_s).collect();
-        let (mut fuel_w, mut shaft_w) = (Vec::new(), Vec::new());
-        for (t, st) in tables.iter().zip(&problem.steps) {
-            let (f, s): (Vec<f64>, Vec<f64>) = st
-                .index
-                .iter()
-                .map(|&i| {
-                    let op = t.operating_point_on(&model.powertrain, usize::from(i));
-                    (op.fuel_w, op.engine_torque_nm * op.engine_radps)
-                })
-                .unzip();
-            fuel_w.push(f);
-            shaft_w.push(s);
-        }
-        let start_k = th.step(theta0, 0.0, 0.0, speed_mps[0], dt_s[0]).temp_k;
+impl<'a> EngineTemperature<'a> {
+    /// The engine temperature of `problem` on a grid of spacing `step_k`,
+    /// started at the problem's start temperature; `None` for a problem
+    /// without a thermal model.
+    pub fn new(problem: &'a Problem, step_k: f64) -> Option<Self> {
+        let th = problem.engine_thermal?;
+        let steps: Vec<&StepThermal> = problem
+            .steps
+            .iter()
+            .map(|s| s.thermal.as_ref())
+            .collect::<Option<_>>()?;
+        let dt_s: Vec<f64> = problem.steps.iter().map(|s| s.dt_s).collect();
+        let theta0 = th.temp_start_k;
+        let start_k = th
+            .step(theta0, 0.0, 0.0, steps[0].speed_mps, dt_s[0])
+            .temp_k;
         // The engine cools towards ambient and warms towards the thermostat's
         // regulation: the grid spans both and the start.
         let lo = start_k.min(theta0).min(th.ambient_k);
@@ -82,10 +63,8 @@ impl EngineTemperature {
             model: th,
             axes: vec![Axis::uniform("engine_temp", "K", lo, hi, step_k)],
             start_k,
-            speed_mps,
+            steps,
             dt_s,
-            fuel_w,
-            shaft_w,
         })
     }
 
@@ -95,7 +74,7 @@ impl EngineTemperature {
     }
 }
 
-impl SlowStates for EngineTemperature {
+impl SlowStates for EngineTemperature<'_> {
     fn axes(&self) -> &[Axis] {
         &self.axes
     }
@@ -109,11 +88,18 @@ impl SlowStates for EngineTemperature {
     }
 
     fn next(&self, k: usize, x: &[f64], c: usize, out: &mut [f64]) {
-        out[0] = match self.speed_mps.get(k + 1) {
-            Some(&v) => {
-                let fuel_w = self.fuel_w[k][c] / self.model.coefficient_at(x[0]);
+        out[0] = match self.steps.get(k + 1) {
+            Some(next) => {
+                let here = self.steps[k];
+                let fuel_w = here.fuel_w[c] / self.model.coefficient_at(x[0]);
                 self.model
-                    .step(x[0], fuel_w, self.shaft_w[k][c], v, self.dt_s[k + 1])
+                    .step(
+                        x[0],
+                        fuel_w,
+                        here.shaft_w[c],
+                        next.speed_mps,
+                        self.dt_s[k + 1],
+                    )
                     .temp_k
             }
             // After the last step nothing depends on the temperature.

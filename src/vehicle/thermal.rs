@@ -224,6 +224,44 @@ impl EngineThermal {
         }
     }
 
+    /// The section it comes from (an exported problem carries it, with the
+    /// start and ambient a run has set).
+    pub fn to_config(&self) -> EngineThermalConfig {
+        EngineThermalConfig {
+            heat_capacitance_j_per_k: self.heat_capacitance_j_per_k,
+            length_for_convection_m: self.length_m,
+            htc_to_amb_stop_w_per_m2k: self.htc_stop_w_per_m2k,
+            conductance_from_comb_w_per_k: self.conductance_from_comb_w_per_k,
+            max_frac_from_comb: self.max_frac_from_comb,
+            tstat_start_open_k: self.tstat_start_open_k,
+            tstat_delta_k: self.tstat_delta_k,
+            radiator_effectiveness: self.radiator_effectiveness,
+            adiabatic_flame_temp_k: self.adiabatic_flame_temp_k,
+            ambient_k: self.ambient_k,
+            temp_start_k: self.temp_start_k,
+            efficiency: match self.efficiency {
+                EfficiencyModel::Exponential {
+                    offset_k,
+                    lag_k,
+                    minimum,
+                } => ThermalEfficiencyConfig::Exponential {
+                    offset_k,
+                    lag_k,
+                    minimum,
+                },
+                EfficiencyModel::Linear {
+                    offset,
+                    slope_per_k,
+                    minimum,
+                } => ThermalEfficiencyConfig::Linear {
+                    offset,
+                    slope_per_k,
+                    minimum,
+                },
+            },
+        }
+    }
+
     /// The coefficient `c(T)` that multiplies the engine's efficiency at
     /// temperature `t_k` (in `[minimum, 1]`).
     pub fn coefficient_at(&self, t_k: f64) -> f64 {

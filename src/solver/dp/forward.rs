@@ -46,6 +46,7 @@ pub(super) fn forward(
         certificate: None,
         slow_axes: Vec::new(),
         slow_cost_to_go: None,
+        fuel_divisor: Vec::new(),
     };
     if cost_to_go_g == f64::INFINITY {
         let end = (n, p.steps[n - 1].t_s + p.steps[n - 1].dt_s);
@@ -201,7 +202,8 @@ impl DpSolution {
             }
             let start = on && !on_prev;
             starts += usize::from(start);
-            fuel += st.fuel_g[pos] + if start { p.engine_start_fuel_g } else { 0.0 };
+            let div = self.fuel_divisor.get(k).copied().unwrap_or(1.0);
+            fuel += st.fuel_g[pos] / div + if start { p.engine_start_fuel_g } else { 0.0 };
             dist += st.distance_m;
             if !on {
                 ev += st.distance_m;

@@ -236,6 +236,9 @@ pub struct DpSolution {
     pub s: Vec<Option<f64>>,
     /// Fuel of the forward path including start fuel \[g\].
     pub fuel_g: f64,
+    /// The divisor of each step's fuel along the path (an n-state solve: the
+    /// engine temperature's efficiency coefficient); empty: 1 throughout.
+    pub fuel_divisor: Vec<f64>,
     /// The cost-to-go of every stage, when [`DpSettings::keep_cost_to_go`]
     /// (of the first, uniform pass of a certified solve).
     pub cost_to_go: Option<CostToGo>,

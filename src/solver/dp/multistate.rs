@@ -506,6 +506,7 @@ fn forward(
         certificate: None,
         slow_axes: b.slow.axes.clone(),
         slow_cost_to_go: None,
+        fuel_divisor: Vec::new(),
     };
     if cost_to_go_g == f64::INFINITY {
         // Feasibility is the one-state problem's: its pass says why.
@@ -551,6 +552,7 @@ fn forward(
                 / (3600.0 * p.battery.capacity_ah * p.battery.voc.eval(s))
         }));
         let div = slow.fuel_divisor(k, &x);
+        sol.fuel_divisor.push(div);
         let mut best: Option<(f64, usize, f64)> = None;
         for c in 0..st.len() {
             let Ok(step) = p.battery.step(s, st.power_w[c], st.dt_s) else {

@@ -71,6 +71,13 @@ pub enum ThermalEfficiencyConfig {
 }
 
 impl EngineThermalConfig {
+    /// Checks the section where it stands alone (an exported problem's
+    /// `thermal.model`), `file` naming where it came from; the fields are
+    /// named as in the vehicle file (`engine.thermal.*`).
+    pub fn check(&self, file: &str) -> Result<(), VehicleError> {
+        self.validate(&Validator { file })
+    }
+
     /// Every field finite and in its physical range.
     pub(super) fn validate(&self, v: &Validator) -> Result<(), VehicleError> {
         let f = |name: &str| format!("engine.thermal.{name}");
