@@ -9,6 +9,7 @@
 //! DIR/run.json                    command, version, machine, vehicle and settings
 //! DIR/sweep.json                  the equivalence-factor sweep, when it ran
 //! DIR/convex.csv, estimate.csv    the convex cross-check, the trip-distance study
+//! DIR/hot.csv                     the cold-start experiment's hot runs (a thermal car)
 //! DIR/trajectories/C__S.csv       one per case that ran ([`write_trajectory`])
 //! DIR/report.md, charts/          the report
 //! ```
@@ -223,6 +224,10 @@ pub fn write_results(
     if !output.estimate.is_empty() {
         csv_table(dir, "estimate.csv", &output.estimate)?;
     }
+    if !output.hot.is_empty() {
+        let hot: Vec<&crate::run::Row> = output.hot.iter().map(|c| &c.row).collect();
+        csv_table(dir, "hot.csv", &hot)?;
+    }
     let command = meta.command.join(" ");
     Ok(report::write(
         dir,
@@ -240,6 +245,8 @@ pub fn write_results(
             convex: &output.convex,
             sweep: output.sweep.as_ref(),
             pareto: &output.pareto,
+            hot: &output.hot,
+            hot_start_k: output.hot_start_k,
         },
     )?)
 }

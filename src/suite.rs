@@ -100,6 +100,9 @@ pub struct Planned {
     pub dir: PathBuf,
     /// What the run changed for it, said in the report.
     pub notes: Vec<String>,
+    /// The start temperature \[K\] of the cold-start experiment's hot runs
+    /// (a car with an engine thermal model, experiments asked for).
+    pub hot_start_k: Option<f64>,
 }
 
 /// Resolves and checks everything before the first solve: a typo is one
@@ -226,7 +229,12 @@ pub fn plan(req: &Request, note: &dyn Fn(String)) -> Result<Vec<Planned>, SuiteE
         } else {
             req.out.join(&name)
         };
+        let hot_start_k = req
+            .experiments
+            .then(|| crate::run::hot_start_for(&model))
+            .flatten();
         planned.push(Planned {
+            hot_start_k,
             name,
             model,
             spec,
@@ -324,6 +332,17 @@ pub fn execute(
             },
             &|e| progress.estimate(&label, e),
         );
+        let mut output = output;
+        if let (Some(k), false) = (p.hot_start_k, stop.load(Ordering::SeqCst)) {
+            progress.stage(
+                &label,
+                &format!("the cold-start experiment: every case from {k} K"),
+            );
+            // Not written as trajectories: the run's files are the cold start's.
+            output.hot =
+                crate::run::hot_cases(&p.model, &p.spec, k, stop, &|c| progress.case(&label, c));
+            output.hot_start_k = Some(k);
+        }
         for w in &output.warnings {
             progress.warning(&label, w);
         }

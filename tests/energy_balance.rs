@@ -63,7 +63,6 @@ fn check(name: &str) {
 
 fn check_one(vehicle: &Vehicle, name: &str, strategy: &str, soc_init: Option<f64>) {
     let c = cycle::builtin(name).unwrap();
-    let (wheel_pos, wheel_net) = wheel_energy_j(vehicle, &c);
     let model = Model::new(vehicle.clone());
     let mut s = strategy::build(strategy, &Default::default(), None).unwrap();
     let opts = SimOptions {
@@ -75,8 +74,12 @@ fn check_one(vehicle: &Vehicle, name: &str, strategy: &str, soc_init: Option<f64
         "{} {name} {strategy} from {soc_init:?}",
         vehicle.config.name
     );
-    let name = name.as_str();
-    let t = &run.trajectory;
+    balance(vehicle, &c, &run.trajectory, &name);
+}
+
+/// Checks the three balances of a run's trajectory on `c`.
+fn balance(vehicle: &Vehicle, c: &DriveCycle, t: &emsbench::sim::Trajectory, name: &str) {
+    let (wheel_pos, wheel_net) = wheel_energy_j(vehicle, c);
     let mut delivered = 0.0; // front + rear − friction at the wheels
     let (mut fuel, mut chem) = (0.0, 0.0);
     let mut losses = 0.0;
@@ -130,4 +133,41 @@ fn energy_balance_nedc() {
 #[test]
 fn energy_balance_wltc3b() {
     check("wltc3b");
+}
+
+/// The n-state DP's path on the thermal Sonata (SoC × engine temperature, from
+/// the file's cold start): its replay, whose fuel each step is the warm map's
+/// over the thermal coefficient, closes the same balances.
+#[test]
+fn energy_balance_of_the_thermal_dp_path() {
+    let vehicle =
+        Vehicle::load(std::path::Path::new("vehicles/hyundai-sonata-fastsim.toml")).unwrap();
+    assert!(vehicle.engine.thermal.is_some());
+    let c = cycle::builtin("nedc").unwrap();
+    let settings = emsbench::solver::DpSettings {
+        soc_step: 0.002,
+        ..Default::default()
+    };
+    let model = Model::new(vehicle.clone());
+    let (_, dp) =
+        emsbench::solver::dp_on_cycle(&model, &c, &settings, &|_| {}, std::time::Instant::now())
+            .unwrap();
+    assert!(
+        !dp.solution.slow_axes.is_empty(),
+        "the temperature was a state"
+    );
+    let run = dp.run.expect("a feasible DP path");
+    let t = &run.trajectory;
+    assert!(
+        t.samples
+            .iter()
+            .any(|x| x.thermal_coefficient.is_some_and(|k| k < 0.5)),
+        "the cold engine's coefficient is in the path"
+    );
+    balance(
+        &vehicle,
+        &c,
+        t,
+        "hyundai-sonata-fastsim nedc dp (SoC × temperature)",
+    );
 }

@@ -229,3 +229,78 @@ fn a_problem_with_bad_thermal_fields_names_the_field() {
         assert!(err.contains("p.json"), "{err}");
     }
 }
+
+/// A run on a thermal car carries the cold-start experiment: every case again
+/// from a hot engine (`hot.csv`), and the report's *Cold start* section with
+/// the DP cold and hot, the cold start's cost and each strategy's gaps, and
+/// its chart.
+#[test]
+fn a_run_on_a_thermal_car_reports_the_cold_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = head("udds", 300);
+    let mut csv = String::from("time_s,speed_mps\n");
+    for (t, v) in c.time_s().iter().zip(c.speed_mps()) {
+        csv.push_str(&format!("{t},{v}\n"));
+    }
+    let file = dir.path().join("udds300.csv");
+    std::fs::write(&file, csv).unwrap();
+    let out = dir.path().join("run");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_emsbench"))
+        .args([
+            "run",
+            "--vehicle",
+            "hyundai-sonata-fastsim",
+            "--soc-step",
+            "0.002",
+        ])
+        .args(["--strategies", "dp,ecms-cdcs", "--cycles"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let hot = std::fs::read_to_string(out.join("hot.csv")).unwrap();
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let dp_fuel = |text: &str| -> f64 {
+        let mut lines = text.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let (s, f) = (
+            head.iter().position(|h| *h == "strategy").unwrap(),
+            head.iter().position(|h| *h == "fuel_corrected_g").unwrap(),
+        );
+        lines
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .find(|r| r[s] == "dp")
+            .unwrap()[f]
+            .parse()
+            .unwrap()
+    };
+    let (cold_g, hot_g) = (dp_fuel(&summary), dp_fuel(&hot));
+    assert!(hot_g < cold_g, "hot {hot_g} g, cold {cold_g} g");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let section = report
+        .split("## Cold start")
+        .nth(1)
+        .expect("a cold start section");
+    let row = section
+        .lines()
+        .find(|l| l.starts_with('|') && l.contains("udds300"))
+        .unwrap_or_else(|| panic!("no udds300 row in {section}"));
+    assert!(row.contains(&format!("{cold_g:.1}")), "{row}");
+    assert!(row.contains(&format!("{hot_g:.1}")), "{row}");
+    // The chart, linked and drawn (named by the cycle's spec, the file's path).
+    let chart = section
+        .split("](charts/cold_start_")
+        .nth(1)
+        .and_then(|r| r.split(')').next())
+        .unwrap_or_else(|| panic!("no cold-start chart in {section}"));
+    assert!(out
+        .join("charts")
+        .join(format!("cold_start_{chart}"))
+        .exists());
+}

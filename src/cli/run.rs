@@ -143,7 +143,12 @@ pub fn exec(a: &Args) -> Result<()> {
     );
     let total: usize = planned
         .iter()
-        .map(|p| p.spec.cycles.len() * p.spec.strategies.len())
+        // The cold-start experiment runs every case a second time.
+        .map(|p| {
+            p.spec.cycles.len()
+                * p.spec.strategies.len()
+                * (1 + usize::from(p.hot_start_k.is_some()))
+        })
         .sum();
     let bar = progress::bar(
         total,

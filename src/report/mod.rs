@@ -7,7 +7,8 @@
 //! thesis's figures, where the battery losses come from, the fuel-against-loss
 //! front, the drive-cycle layout (trip2 vs trip3), the trip-distance estimate,
 //! the equivalence-factor validation and sweep, the engine's operating points,
-//! per-cycle charts, and every case. This file orders them and writes the
+//! the cold start (a car with an engine thermal model), per-cycle charts, and
+//! every case. This file orders them and writes the
 //! document; what several sections read is shared, never recomputed: the run's
 //! [`cases`], the context every section gets, markdown cells and statistics.
 
@@ -64,6 +65,11 @@ pub struct ReportInput<'a> {
     pub sweep: Option<&'a SweepResult>,
     /// The fuel-against-battery-loss fronts (`run --pareto`).
     pub pareto: &'a [crate::analysis::Pareto],
+    /// The cold-start experiment's hot cases (a car with an engine thermal
+    /// model; empty where it did not run).
+    pub hot: &'a [Case],
+    /// Their start temperature \[K\].
+    pub hot_start_k: Option<f64>,
 }
 
 /// What was written.
@@ -176,6 +182,7 @@ pub fn write(dir: &Path, r: &ReportInput) -> Result<Report, ReportError> {
     sections::estimate::write(&mut doc, &sh);
     sections::factors::write(&mut doc, &sh);
     sections::engine_use::write(&mut doc, &sh);
+    sections::cold_start::write(&mut doc, &sh);
     sections::per_cycle::write(&mut doc, &sh);
     sections::cases::write(&mut doc, &sh);
 

@@ -8,10 +8,12 @@
 //! The files: `registry.rs` (the methods by name, where user strategies join),
 //! `case.rs` (one case: its status, its row, how it runs), `experiments.rs`
 //! (the trip-distance estimate study, the convex cross-check's rows, the
-//! sweep, the fuel-against-loss front); this one holds what to run and the
-//! run itself.
+//! sweep, the fuel-against-loss front), `cold_start.rs` (a thermal car's
+//! cases again from a hot engine); this one holds what to run and the run
+//! itself.
 
 mod case;
+mod cold_start;
 mod experiments;
 mod registry;
 
@@ -25,6 +27,7 @@ use crate::model::Model;
 use crate::strategy::StrategySettings;
 
 pub use case::{Case, CaseStatus, Row};
+pub use cold_start::{hot_cases, hot_start_for, HOT_START_K};
 pub use experiments::{default_estimate_errors_pct, ConvexRow, EstimatePoint};
 pub use registry::{Method, Registry, StrategyFactory};
 
@@ -109,6 +112,12 @@ pub struct RunOutput {
     pub warnings: Vec<String>,
     /// The fuel-against-battery-loss fronts, one per cycle they ran on.
     pub pareto: Vec<crate::analysis::Pareto>,
+    /// The cold-start experiment's cases (a car with an engine thermal
+    /// model): the run's cases again from [`RunOutput::hot_start_k`], gaps
+    /// against the hot DP; empty where it did not run.
+    pub hot: Vec<Case>,
+    /// The hot runs' start temperature \[K\].
+    pub hot_start_k: Option<f64>,
 }
 
 /// Runs every cycle × strategy. `on_case` is called as each case finishes (from
@@ -233,6 +242,8 @@ pub fn run(
         sweep: None,
         warnings: Vec::new(),
         pareto: Vec::new(),
+        hot: Vec::new(),
+        hot_start_k: None,
     };
     for (cases, estimate, convex, pareto) in per_cycle {
         out.cases.extend(cases);

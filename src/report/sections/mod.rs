@@ -4,6 +4,7 @@
 
 pub mod baseline;
 pub mod cases;
+pub mod cold_start;
 pub mod convex;
 pub mod engine_use;
 pub mod estimate;

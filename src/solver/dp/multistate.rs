@@ -277,7 +277,7 @@ pub(super) fn solve(
         ),
         multistate_memory(p, settings, sg.nodes),
         settings.max_memory_bytes,
-        "use a coarser --soc-step or temperature step, or raise --max-memory",
+        "use a coarser --soc-step or --temp-step",
     )?;
     let b = rayon::scope(|_| backward(p, settings, slow, sg, progress));
     let sol = forward(p, settings, slow, &b);
