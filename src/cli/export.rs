@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 
 use super::common::{check_soc_step, load_cycle, load_vehicle, write_file};
+use super::temperature::TemperatureArgs;
 use emsbench::model::Model;
 use emsbench::solver::Problem;
 
@@ -21,6 +22,15 @@ pub struct Args {
     /// SoC grid spacing written into the file.
     #[arg(long, default_value_t = 0.001)]
     soc_step: f64,
+    /// Engine temperature at the start [K] written into the file's thermal
+    /// model, for a car with an [engine.thermal] model (default: the file's
+    /// `temp_start_k`; `dp --problem --engine-temp-start` overrides it).
+    #[arg(long, value_name = "K")]
+    engine_temp_start: Option<f64>,
+    /// Ambient temperature [K] written into the file's thermal model
+    /// (default: the vehicle file's `ambient_k`).
+    #[arg(long, value_name = "K")]
+    ambient: Option<f64>,
     /// Output file.
     #[arg(short, long, value_name = "FILE")]
     output: PathBuf,
@@ -28,7 +38,13 @@ pub struct Args {
 
 /// Runs `emsbench export`.
 pub fn exec(a: &Args) -> Result<()> {
-    let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+    let mut model = Model::new(load_vehicle(a.vehicle.as_deref())?);
+    TemperatureArgs {
+        engine_temp_start: a.engine_temp_start,
+        ambient: a.ambient,
+        ..TemperatureArgs::default()
+    }
+    .apply(&mut model)?;
     check_soc_step(&model, a.soc_step)?;
     let cycle = load_cycle(&a.cycle)?;
     let problem = Problem::build(&model, &cycle, a.soc_step)?;

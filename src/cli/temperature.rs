@@ -1,5 +1,6 @@
 //! The engine-temperature flags of the commands that solve the DP on a car
-//! with an `[engine.thermal]` model (`dp`, `run`): the start and ambient
+//! with an `[engine.thermal]` model (`dp`, `run`, `score`; `export` takes the
+//! start and ambient alone): the start and ambient
 //! temperatures (problem settings: they edit the car's thermal model, so the
 //! DP and every strategy's simulation start from the same state) and the DP's
 //! temperature grid.

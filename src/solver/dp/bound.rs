@@ -139,6 +139,15 @@ pub enum Unavailable {
     /// The objective prices the battery; the bound is for fuel alone.
     #[error("the bound is proven for the least-fuel objective; with battery weights the DP minimises another")]
     Weighted,
+    /// A slow state divides the fuel by more than 1 somewhere (it would burn
+    /// less than the warm map), so the warm problem's bound is no relaxation.
+    #[error("at step {step} a slow state divides the fuel by {divisor} > 1 (less than the warm map): the warm map's bound needs every divisor ≤ 1")]
+    SlowDivisor {
+        /// The step.
+        step: usize,
+        /// The divisor found.
+        divisor: f64,
+    },
     /// The next SoC was not increasing in the SoC somewhere.
     #[error("at step {step} the next SoC falls as the SoC rises (κ·∂i/∂SoC ≥ 1): the bound's argument needs it rising")]
     NotMonotone {

@@ -342,7 +342,14 @@ pub fn solve_with_slow_states(
         sol.slow_cost_to_go = Some(b.into_cost_to_go(p.steps.len()));
     }
     if settings.certify {
-        sol.certificate = Some(certify::bound_of_path(p, settings, &sol));
+        // The warm problem's bound holds where no slow state lowers the fuel.
+        let mut cert = certify::bound_of_path(p, settings, &sol);
+        if let Some((step, divisor)) =
+            multistate::divisor_above_one(slow, p.steps.len(), &sol.fuel_divisor)
+        {
+            cert.lower_bound = Err(Unavailable::SlowDivisor { step, divisor });
+        }
+        sol.certificate = Some(cert);
     }
     Ok(sol)
 }

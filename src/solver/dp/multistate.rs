@@ -94,6 +94,33 @@ pub trait SlowStates: Sync {
     fn next(&self, k: usize, x: &[f64], c: usize, out: &mut [f64]);
 }
 
+/// The first stage and divisor > 1 of `slow` at a grid node or along the
+/// path `path_divisors` (the n-state bound's assumption: the warm map's fuel
+/// is the least any slow state gives, docs/multistate-dp.md), if any.
+pub(super) fn divisor_above_one(
+    slow: &dyn SlowStates,
+    stages: usize,
+    path_divisors: &[f64],
+) -> Option<(usize, f64)> {
+    // Also catches NaN: a divisor that is not in (0, 1].
+    let bad = |d: f64| !(d > 0.0 && d <= 1.0);
+    if let Some((k, &d)) = path_divisors.iter().enumerate().find(|(_, &d)| bad(d)) {
+        return Some((k, d));
+    }
+    let sg = SlowGrid::new(slow.axes());
+    let mut x = vec![0.0; sg.axes.len()];
+    for k in 0..stages {
+        for i in 0..sg.nodes {
+            sg.values(i, &mut x);
+            let d = slow.fuel_divisor(k, &x);
+            if bad(d) {
+                return Some((k, d));
+            }
+        }
+    }
+    None
+}
+
 /// The slow grid: axes, strides of the flat node index, every node's values.
 struct SlowGrid {
     axes: Vec<Axis>,
@@ -608,4 +635,49 @@ fn forward(
     }
     sol.forward_s = t1.elapsed().as_secs_f64();
     sol
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One slow axis whose divisor is `scale · (0.5 + x/2)` on `x ∈ [0, 1]`.
+    struct Toy {
+        axes: Vec<Axis>,
+        scale: f64,
+    }
+
+    impl SlowStates for Toy {
+        fn axes(&self) -> &[Axis] {
+            &self.axes
+        }
+        fn start(&self) -> Vec<f64> {
+            vec![0.0]
+        }
+        fn fuel_divisor(&self, _k: usize, x: &[f64]) -> f64 {
+            self.scale * (0.5 + 0.5 * x[0])
+        }
+        fn next(&self, _k: usize, x: &[f64], _c: usize, out: &mut [f64]) {
+            out[0] = x[0];
+        }
+    }
+
+    fn toy(scale: f64) -> Toy {
+        Toy {
+            axes: vec![Axis::uniform("x", "-", 0.0, 1.0, 0.25)],
+            scale,
+        }
+    }
+
+    #[test]
+    fn a_divisor_above_one_at_a_node_or_on_the_path_is_found() {
+        assert_eq!(divisor_above_one(&toy(1.0), 3, &[0.5, 0.7, 1.0]), None);
+        // The top node divides by 1.1.
+        let (k, d) = divisor_above_one(&toy(1.1), 3, &[0.6]).unwrap();
+        assert_eq!(k, 0);
+        assert!((d - 1.1).abs() < 1e-12);
+        // On the path only (a slow value beyond the grid), and NaN.
+        assert_eq!(divisor_above_one(&toy(1.0), 3, &[0.5, 1.2]), Some((1, 1.2)));
+        assert!(divisor_above_one(&toy(1.0), 3, &[f64::NAN]).is_some());
+    }
 }
