@@ -405,7 +405,10 @@ fn backward(
                 // engine state, and its boundary cost (the blend is linear, so
                 // a blended row's SoC interpolation is the multilinear one).
                 let mut blended = vec![f64::INFINITY; m];
-                let mut last: Option<(Vec<(usize, f64)>, usize)> = None;
+                // The corners and next engine state `blended` was made for
+                // (`None` before the first), kept in one buffer.
+                let (mut last_corners, mut last_e): (Vec<(usize, f64)>, Option<usize>) =
+                    (Vec::with_capacity(1 << dims), None);
                 for c in 0..cands {
                     let on = st.engine_on(c);
                     let e_next = usize::from(on && states == 2);
@@ -416,7 +419,7 @@ fn backward(
                     sg.corners(&y, &mut corners);
                     // Candidates whose slow state lands on the same corners
                     // (every engine-off one of a step, say) share the blend.
-                    if last.as_ref() != Some(&(corners.clone(), e_next)) {
+                    if last_e != Some(e_next) || last_corners != corners {
                         blended.fill(0.0);
                         for &(node, w) in &corners {
                             let at = (node * states + e_next) * m;
@@ -424,7 +427,8 @@ fn backward(
                                 *b += w * v;
                             }
                         }
-                        last = Some((corners.clone(), e_next));
+                        last_corners.clone_from(&corners);
+                        last_e = Some(e_next);
                     }
                     let bnode = bn.map(|b| {
                         let cost = corners.iter().map(|&(node, w)| w * b.cost[node][e_next]);
