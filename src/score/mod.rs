@@ -105,8 +105,21 @@ pub fn score(
     stop: &AtomicBool,
     on_case: &(dyn Fn(&crate::run::Case) + Sync),
 ) -> Result<ScoreCard, ScoreError> {
+    score_with(model, spec, Registry::builtin(), cycles_dir, stop, on_case)
+}
+
+/// [`score`] with the strategies of `registry`: a [`Controller::Strategy`]
+/// may name one registered there by user code (the Python package registers
+/// a Python policy so, and the whole score runs as for a Rust strategy).
+pub fn score_with(
+    model: &Model,
+    spec: &ScoreSpec,
+    mut registry: Registry,
+    cycles_dir: &std::path::Path,
+    stop: &AtomicBool,
+    on_case: &(dyn Fn(&crate::run::Case) + Sync),
+) -> Result<ScoreCard, ScoreError> {
     let test = draw(&spec.test_set)?;
-    let mut registry = Registry::builtin();
     let name = spec.controller.name().to_string();
     match &spec.controller {
         Controller::Strategy { name, s_const } => {

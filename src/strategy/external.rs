@@ -254,74 +254,14 @@ impl External {
         if ctx.k == 0 || self.process.is_none() {
             self.process = None;
             let mut p = self.spawn()?;
-            let b = &ctx.model.vehicle.config.battery;
-            let start = Start {
-                r#type: "start",
-                protocol: PROTOCOL_VERSION,
-                trip: TripLine {
-                    estimated_distance_m: ctx.trip.estimated_distance_m,
-                    soc_init: ctx.trip.soc_init,
-                    soc_final: ctx.trip.soc_final,
-                    s_dis: ctx.trip.factors.s_dis,
-                    s_chg: ctx.trip.factors.s_chg,
-                    s_sustain: ctx.trip.factors.s_sustain,
-                },
-                vehicle: VehicleLine {
-                    name: &ctx.model.vehicle.config.name,
-                    lhv_j_per_g: ctx.model.vehicle.engine.lhv_j_per_g,
-                    start_fuel_g: ctx.model.vehicle.engine.start_fuel_g,
-                    capacity_ah: ctx.model.vehicle.battery.capacity_ah,
-                    soc_min: b.soc_min,
-                    soc_max: b.soc_max,
-                },
-            };
-            Self::send(
-                &mut p,
-                &serde_json::to_string(&start).map_err(|e| e.to_string())?,
-            )?;
+            Self::send(&mut p, &start_message(ctx)?)?;
             self.process = Some(p);
         }
-        let t = ctx.table;
-        let mut candidates = Vec::with_capacity(t.len());
-        self.feasible.clear();
-        for i in 0..t.len() {
-            let Ok(b) = ctx.battery(i) else { continue };
-            self.feasible.push(i);
-            candidates.push(CandidateLine {
-                index: i,
-                fuel_g: ctx.fuel_with_start_g(i),
-                starts: t.engine_on[i] && !ctx.engine_on,
-                engine_on: t.engine_on[i],
-                power_w: t.power_w[i],
-                chemical_w: b.chemical_w,
-                loss_w: b.loss_w,
-                current_a: b.current_a,
-                soc_next: b.soc_next,
-            });
-        }
-        if candidates.is_empty() {
+        let Some(line) = step_message(ctx, &mut self.feasible)? else {
             // The battery's failure, not the controller's: the simulator says
             // which limit binds.
             return Ok(None);
-        }
-        let d = &t.demand;
-        let line = serde_json::to_string(&StepLine {
-            r#type: "step",
-            k: ctx.k,
-            time_s: ctx.time_s,
-            dt_s: d.dt_s,
-            speed_mps: d.speed_mps,
-            accel_mps2: d.accel_mps2,
-            grade: d.grade,
-            wheel_power_w: d.wheel_power_w,
-            distance_m: ctx.distance_m,
-            soc: ctx.soc,
-            engine_on: ctx.engine_on,
-            engine_on_for_s: ctx.engine_on_for_s,
-            engine_temp_k: ctx.engine_temp_k,
-            candidates: &candidates,
-        })
-        .map_err(|e| e.to_string())?;
+        };
         let timeout = self.settings.step_timeout;
         let p = self.process.as_mut().expect("spawned above");
         if let Err(e) = Self::send(p, &line) {
@@ -344,23 +284,108 @@ impl External {
             }
         };
         self.line = answer;
-        let a: Answer = serde_json::from_str(self.line.trim()).map_err(|e| {
-            let shown: String = self.line.trim().chars().take(80).collect();
-            format!("the answer `{shown}` is not {{\"candidate\": INDEX}} ({e})")
-        })?;
-        if self.feasible.binary_search(&a.candidate).is_err() {
-            return Err(format!(
-                "the answer names candidate {}, which is not one of the step's {} feasible candidates",
-                a.candidate,
-                self.feasible.len()
-            ));
-        }
-        if let Some(s) = a.s.filter(|s| !s.is_finite()) {
-            return Err(format!("the answer's `s` {s} is not a finite number"));
-        }
-        self.last_s = a.s;
-        Ok(Some(a.candidate))
+        let (candidate, s) = parse_answer(&self.line, &self.feasible)?;
+        self.last_s = s;
+        Ok(Some(candidate))
     }
+}
+
+/// The `start` line of the trip `ctx` belongs to (JSON text, no newline).
+pub fn start_message(ctx: &StepContext) -> Result<String, String> {
+    let b = &ctx.model.vehicle.config.battery;
+    let start = Start {
+        r#type: "start",
+        protocol: PROTOCOL_VERSION,
+        trip: TripLine {
+            estimated_distance_m: ctx.trip.estimated_distance_m,
+            soc_init: ctx.trip.soc_init,
+            soc_final: ctx.trip.soc_final,
+            s_dis: ctx.trip.factors.s_dis,
+            s_chg: ctx.trip.factors.s_chg,
+            s_sustain: ctx.trip.factors.s_sustain,
+        },
+        vehicle: VehicleLine {
+            name: &ctx.model.vehicle.config.name,
+            lhv_j_per_g: ctx.model.vehicle.engine.lhv_j_per_g,
+            start_fuel_g: ctx.model.vehicle.engine.start_fuel_g,
+            capacity_ah: ctx.model.vehicle.battery.capacity_ah,
+            soc_min: b.soc_min,
+            soc_max: b.soc_max,
+        },
+    };
+    serde_json::to_string(&start).map_err(|e| e.to_string())
+}
+
+/// The `step` line of `ctx` (JSON text, no newline), with the indices of its
+/// battery-feasible candidates in `feasible` (ascending); `None` when no
+/// candidate keeps the battery within its limits (nothing to ask). One
+/// function for every controller outside Rust (a process, a Python policy),
+/// so they all see the same observation.
+pub fn step_message(
+    ctx: &StepContext,
+    feasible: &mut Vec<usize>,
+) -> Result<Option<String>, String> {
+    let t = ctx.table;
+    let mut candidates = Vec::with_capacity(t.len());
+    feasible.clear();
+    for i in 0..t.len() {
+        let Ok(b) = ctx.battery(i) else { continue };
+        feasible.push(i);
+        candidates.push(CandidateLine {
+            index: i,
+            fuel_g: ctx.fuel_with_start_g(i),
+            starts: t.engine_on[i] && !ctx.engine_on,
+            engine_on: t.engine_on[i],
+            power_w: t.power_w[i],
+            chemical_w: b.chemical_w,
+            loss_w: b.loss_w,
+            current_a: b.current_a,
+            soc_next: b.soc_next,
+        });
+    }
+    if candidates.is_empty() {
+        return Ok(None);
+    }
+    let d = &t.demand;
+    serde_json::to_string(&StepLine {
+        r#type: "step",
+        k: ctx.k,
+        time_s: ctx.time_s,
+        dt_s: d.dt_s,
+        speed_mps: d.speed_mps,
+        accel_mps2: d.accel_mps2,
+        grade: d.grade,
+        wheel_power_w: d.wheel_power_w,
+        distance_m: ctx.distance_m,
+        soc: ctx.soc,
+        engine_on: ctx.engine_on,
+        engine_on_for_s: ctx.engine_on_for_s,
+        engine_temp_k: ctx.engine_temp_k,
+        candidates: &candidates,
+    })
+    .map(Some)
+    .map_err(|e| e.to_string())
+}
+
+/// An answer line read against the step's `feasible` indices: the candidate
+/// and the optional `s`, or why the answer is refused (not the protocol's
+/// object, a candidate that is not feasible, an `s` that is not finite).
+pub fn parse_answer(line: &str, feasible: &[usize]) -> Result<(usize, Option<f64>), String> {
+    let a: Answer = serde_json::from_str(line.trim()).map_err(|e| {
+        let shown: String = line.trim().chars().take(80).collect();
+        format!("the answer `{shown}` is not {{\"candidate\": INDEX}} ({e})")
+    })?;
+    if feasible.binary_search(&a.candidate).is_err() {
+        return Err(format!(
+            "the answer names candidate {}, which is not one of the step's {} feasible candidates",
+            a.candidate,
+            feasible.len()
+        ));
+    }
+    if let Some(s) = a.s.filter(|s| !s.is_finite()) {
+        return Err(format!("the answer's `s` {s} is not a finite number"));
+    }
+    Ok((a.candidate, a.s))
 }
 
 impl Strategy for External {

@@ -10,7 +10,9 @@ pub use ecms::{
     blended_reference, min_equivalent_fuel, tangent_feedback, Ecms, EcmsMode, EcmsSettings,
     Restriction,
 };
-pub use external::{External, ExternalSettings, PROTOCOL_VERSION};
+pub use external::{
+    parse_answer, start_message, step_message, External, ExternalSettings, PROTOCOL_VERSION,
+};
 pub use rgwdb::FastsimRgwdb;
 pub use rule_cdcs::{RuleCdcs, RuleCdcsSettings};
 
