@@ -57,6 +57,11 @@ finishing at the optimum.
 ``env.unwrapped.reference()`` returns the DP solution; ``candidates()`` the
 step's candidate table (for model-based policies such as ECMS);
 ``result()`` the finished episode as :func:`emsbench.simulate` returns a run.
+
+:class:`HybridEmsVectorEnv` (``gymnasium.make_vec("emsbench/HybridEms-v0",
+num_envs=N, vectorization_mode="vector_entry_point")``) steps N episodes in
+one call into Rust, for training throughput; it equals N of these
+environments stepped alike, bit for bit.
 """
 
 from __future__ import annotations
@@ -66,6 +71,9 @@ from typing import Any, Sequence
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from . import _emsbench
 
@@ -237,6 +245,131 @@ class HybridEmsEnv(gymnasium.Env):
         return self._core.cycle
 
 
+class HybridEmsVectorEnv(VectorEnv):
+    """``num_envs`` episodes of :class:`HybridEmsEnv` stepped together in
+    Rust: one call per step for all of them, numpy arrays in and out
+    (observations (N, 7) float32, rewards float64, terminations bool), and
+    Gymnasium's next-step autoreset (``metadata["autoreset_mode"]``): a
+    sub-environment whose episode terminated at a step is reset at the next
+    one, which ignores its action and returns its first observation with
+    reward 0. Nothing truncates an episode.
+
+    The parameters are :class:`HybridEmsEnv`'s, and every sub-environment
+    behaves as one of those: sub-environment i reset with seed ``seed + i``
+    draws its cycles (from ``cycles``) as a single environment reset with
+    that seed does, and steps bit for bit as it would. Actions: integers of
+    shape (N,) (``discrete``) or floats of shape (N, 2) (``continuous``); an
+    action out of range raises ``ValueError`` naming the sub-environment,
+    and nothing is stepped.
+
+    ``infos`` holds arrays with Gymnasium's ``_key`` masks: ``fuel_g``,
+    ``soc``, ``candidate`` (for the sub-environments that stepped), and at an
+    episode's end ``episode_fuel_g``, ``episode_fuel_corrected_g``,
+    ``soc_final``, ``dp_fuel_corrected_g``, ``gap_pct`` (the episode's gap
+    to the DP optimum of its cycle, solved once per cycle and shared) and
+    ``failed`` (no candidate was feasible: the episode ended early, charged
+    as :class:`HybridEmsEnv` charges it).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    _STEP_KEYS = ("fuel_g", "soc", "candidate")
+    _END_KEYS = ("episode_fuel_g", "episode_fuel_corrected_g", "soc_final", "dp_fuel_corrected_g", "gap_pct", "failed")
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        cycle: Any = "wltc3b",
+        vehicle: Any = None,
+        cycles: Sequence[Any] | None = None,
+        action_type: str = "discrete",
+        levels: int = 11,
+        soc_step: float = 0.001,
+    ):
+        # One single environment builds (and checks) every cycle's core and
+        # the spaces; the vector's sub-environments share those cores.
+        single = HybridEmsEnv(cycle, vehicle, cycles, action_type, levels, soc_step)
+        self._single = single
+        self.num_envs = int(num_envs)
+        self._cores = [single._core_for(i) for i in range(len(single._cycles))]
+        self._core = _emsbench.VecEnvCore(self._cores, self.num_envs, action_type)
+        self.action_type = action_type
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = batch_space(single.observation_space, self.num_envs)
+        self.action_space = batch_space(single.action_space, self.num_envs)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._pending = np.zeros(self.num_envs, dtype=bool)
+        self._many = len(self._cores) > 1
+
+    def _draw(self, i: int) -> int:
+        """Sub-environment i's next cycle, as HybridEmsEnv.reset draws it."""
+        if not self._many:
+            return 0
+        if self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(None)
+        return int(self._rngs[i].integers(len(self._cores)))
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None):
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: give one per sub-environment ({self.num_envs}), got {len(seeds)}")
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._rngs[i], _ = seeding.np_random(s)
+        if seed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
+        index = np.array([self._draw(i) for i in range(self.num_envs)], dtype=np.int64)
+        obs = self._core.reset(index)
+        self._pending[:] = False
+        steps = np.array([self._cores[c].steps for c in index], dtype=np.int64)
+        return obs, {"cycle_index": index, "_cycle_index": np.ones(self.num_envs, dtype=bool),
+                     "steps": steps, "_steps": np.ones(self.num_envs, dtype=bool)}
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        if self.action_type == "discrete":
+            if not np.issubdtype(a.dtype, np.integer):
+                raise ValueError(f"Discrete actions are integers, got an array of {a.dtype}")
+            a = a.astype(np.int64, copy=False)
+        else:
+            a = a.astype(np.float64, copy=False)
+        next_cycle = None
+        if self._many and self._pending.any():
+            next_cycle = np.zeros(self.num_envs, dtype=np.int64)
+            for i in np.flatnonzero(self._pending):
+                next_cycle[i] = self._draw(int(i))
+        obs, rewards, terminated, reset, raw = self._core.step(a, next_cycle)
+        self._pending = terminated.copy()
+        stepped = ~reset
+        ended = raw.pop("ended")
+        infos: dict[str, Any] = {}
+        for key in self._STEP_KEYS:
+            infos[key], infos[f"_{key}"] = raw[key], stepped
+        if ended.any():
+            for key in self._END_KEYS:
+                infos[key], infos[f"_{key}"] = raw[key], ended
+        return obs, rewards, terminated, np.zeros(self.num_envs, dtype=bool), infos
+
+    @property
+    def vehicle(self):
+        """The vehicle (an :class:`emsbench.Vehicle`)."""
+        return self._single.vehicle
+
+    def reference(self, cycle_index: int = 0):
+        """The DP optimum of cycle ``cycle_index`` (an :class:`emsbench.Solution`)."""
+        from . import Solution, Trajectory
+
+        d = self._cores[cycle_index].reference()
+        return Solution(method="dp", status=d["status"], metrics=d["metrics"],
+                        trajectory=Trajectory(d["trajectory"]), path=d["path"])
+
+
 def _register() -> None:
     for name, action_type in (("HybridEms-v0", "discrete"), ("HybridEmsContinuous-v0", "continuous")):
         env_id = f"emsbench/{name}"
@@ -244,6 +377,7 @@ def _register() -> None:
             gymnasium.register(
                 id=env_id,
                 entry_point="emsbench.gym:HybridEmsEnv",
+                vector_entry_point="emsbench.gym:HybridEmsVectorEnv",
                 kwargs={"action_type": action_type},
             )
 
