@@ -59,6 +59,27 @@ def decide(step, s, lhv, a):
     return pick(False)
 
 
+class EcmsController:
+    """The controller as a Python policy: ``reset(start)`` with the start
+    message, then ``controller(step)`` per step message, answering as the
+    process does. ``emsbench.score(EcmsController(2.6), ...)`` scores it
+    in-process, with the same messages (docs/score-protocol.md)."""
+
+    def __init__(self, s=None, penalty_low_kw=40.0, penalty_high_kw=5.0,
+                 penalty_speed_kmh=100.0, min_on_time_s=4.0):
+        self.a = argparse.Namespace(penalty_low_kw=penalty_low_kw, penalty_high_kw=penalty_high_kw,
+                                    penalty_speed_kmh=penalty_speed_kmh, min_on_time_s=min_on_time_s)
+        self.s_given = s
+        self.s, self.lhv = s, None
+
+    def reset(self, start):
+        self.lhv = start["vehicle"]["lhv_j_per_g"]
+        self.s = start["trip"]["s_sustain"] if self.s_given is None else self.s_given
+
+    def __call__(self, step):
+        return {"candidate": decide(step, self.s, self.lhv, self.a), "s": self.s}
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--s", type=float, default=None,
@@ -68,16 +89,13 @@ def main():
     p.add_argument("--penalty-speed-kmh", type=float, default=100.0)
     p.add_argument("--min-on-time-s", type=float, default=4.0)
     a = p.parse_args()
-    s, lhv = a.s, None
+    controller = EcmsController(a.s, a.penalty_low_kw, a.penalty_high_kw, a.penalty_speed_kmh, a.min_on_time_s)
     for line in sys.stdin:
         msg = json.loads(line)
         if msg["type"] == "start":
-            lhv = msg["vehicle"]["lhv_j_per_g"]
-            if s is None:
-                s = msg["trip"]["s_sustain"]
+            controller.reset(msg)
         elif msg["type"] == "step":
-            i = decide(msg, s, lhv, a)
-            sys.stdout.write(json.dumps({"candidate": i, "s": s}) + "\n")
+            sys.stdout.write(json.dumps(controller(msg)) + "\n")
             sys.stdout.flush()
 
 

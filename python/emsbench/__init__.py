@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -39,6 +39,7 @@ __all__ = [
     "simulate",
     "export_problem",
     "run",
+    "score",
     "__version__",
 ]
 
@@ -349,6 +350,94 @@ def run(
         experiments,
         trajectories,
     )
+
+
+def score(
+    policy: Callable[[Any], Any] | None = None,
+    *,
+    controller_cmd: str | None = None,
+    strategy: str | None = None,
+    s: float | None = None,
+    name: str = "python",
+    observation: str = "protocol",
+    action_type: str = "discrete",
+    levels: int = 11,
+    step_timeout: float = 10.0,
+    seed: int = 0,
+    train: Sequence[str] = (),
+    generated: int = 3,
+    minutes: float = 20.0,
+    standard: bool = True,
+    soc_init: float | None = None,
+    vehicle: Vehicle | str | os.PathLike | None = None,
+    soc_step: float = 0.001,
+    tolerance: float | None = None,
+    tolerance_g: float | None = None,
+    max_memory_gb: float | None = None,
+    settings: Mapping[str, Any] | str | os.PathLike | None = None,
+    out: str | os.PathLike | None = None,
+) -> dict[str, Any]:
+    """Scores a controller on cycles it has never seen against the certified
+    optimum, as ``emsbench score`` does (docs/score-protocol.md): the test
+    set drawn from ``seed`` (the standard cycles not in ``train`` unless
+    ``standard=False``, and ``generated`` cycles of ``minutes`` each), the DP
+    with its proven lower bound and the controller on each, on the same
+    model. Returns the score card: the dict of ``score.json``.
+
+    The controller, exactly one of:
+
+    - ``policy``, a Python callable. With ``observation="protocol"`` it gets
+      the external protocol's messages as dicts: ``policy.reset(start)`` at
+      each cycle's start if it has a ``reset``, then ``policy(step)`` per step
+      (the step's observation and its feasible candidates), answered by a
+      candidate index or ``{"candidate": i, "s": s}``. With
+      ``observation="env"`` it gets the Gymnasium environment's observation
+      (float32, shape (7,), :data:`emsbench.gym.OBSERVATIONS`) and answers
+      the environment's action (``action_type`` ``"discrete"`` with
+      ``levels``, or ``"continuous"``), mapped to a candidate as
+      :class:`emsbench.gym.HybridEmsEnv` maps it: an agent trained on the
+      environment is scored as it acts there. Its cases run one at a time;
+      the card names it ``name``.
+    - ``controller_cmd``, an external process speaking the protocol
+      (``step_timeout`` seconds per answer).
+    - ``strategy``, a registry strategy by name (``s`` for ``ecms-const``).
+
+    A controller that raises, answers what is not a feasible candidate, or
+    (a process) crashes or hangs fails that cycle with the reason
+    (``cycles[i]["reason"]``); the others are scored.
+
+    ``out``: a folder for ``report.md``, ``score.json`` and the generated
+    cycles (``cycles/``); by default a temporary one, removed afterwards.
+    """
+    import tempfile
+
+    args = dict(
+        policy=policy,
+        controller_cmd=controller_cmd,
+        strategy=strategy,
+        s=s,
+        name=name,
+        observation=observation,
+        action_type=action_type,
+        levels=levels,
+        step_timeout=step_timeout,
+        seed=seed,
+        train=list(train),
+        generated=generated,
+        minutes=minutes,
+        standard=standard,
+        soc_init=soc_init,
+        vehicle=vehicle,
+        soc_step=soc_step,
+        tolerance=tolerance,
+        tolerance_g=tolerance_g,
+        max_memory_gb=max_memory_gb,
+        settings=settings,
+    )
+    if out is not None:
+        return _emsbench.score(os.fspath(out), **args)
+    with tempfile.TemporaryDirectory(prefix="emsbench-score-") as d:
+        return _emsbench.score(d, **args)
 
 
 def _vehicle_spec(v: Vehicle | str | os.PathLike) -> str:

@@ -2,8 +2,10 @@
 //! the candidate tables, the action scale, the DP reference solved once), one
 //! episode's state ([`EnvState`]), and the single environment
 //! `EnvCore` (`emsbench.gym.HybridEmsEnv`) over them. The vector environment
-//! (`vector.rs`) steps many [`EnvState`]s on shared [`CycleData`], so the
-//! two agree bit for bit.
+//! (`vector.rs`) steps many [`EnvState`]s on shared [`CycleData`], and the
+//! Python policy of `emsbench.score` (`policy.rs`) reads the same observation
+//! and maps its actions through the same [`nearest`], so all three agree bit
+//! for bit.
 
 use std::sync::{Arc, OnceLock};
 use std::time::Instant;
@@ -123,6 +125,29 @@ pub(crate) fn requested_w(fraction: f64, (p_discharge_w, p_charge_w): (f64, f64)
     }
 }
 
+/// The feasible candidate of the wanted engine state nearest in battery
+/// power to `p_w` (ties: less fuel with its start, then the lower index); of
+/// any engine state when that state has no feasible candidate; `None` when
+/// no candidate keeps the battery within its limits.
+pub(crate) fn nearest(ctx: &StepContext, engine_on: bool, p_w: f64) -> Option<usize> {
+    let table = ctx.table;
+    let pick = |state: Option<bool>| {
+        (0..table.len())
+            .filter(|&i| state.is_none_or(|s| table.engine_on[i] == s))
+            .filter(|&i| ctx.battery(i).is_ok())
+            .min_by(|&a, &b| {
+                (table.power_w[a] - p_w)
+                    .abs()
+                    .total_cmp(&(table.power_w[b] - p_w).abs())
+                    .then(
+                        ctx.fuel_with_start_g(a)
+                            .total_cmp(&ctx.fuel_with_start_g(b)),
+                    )
+            })
+    };
+    pick(Some(engine_on)).or_else(|| pick(None))
+}
+
 /// A step's candidates in ascending battery power (ties: ascending index),
 /// of each engine state and of both: the order [`PowerOrder::nearest`]
 /// searches from the asked power outwards.
@@ -157,9 +182,9 @@ impl PowerOrder {
     /// monotonically on each side of `p_w` (rounded subtraction is
     /// monotone), so the first feasible candidates met are the nearest, and
     /// only they and their equals in distance are tried on the battery (a
-    /// few, not the whole table). The choice of the whole table's scan, bit
-    /// for bit: least distance, then least fuel with the start, then the
-    /// lowest index.
+    /// few, not the whole table). The choice of [`nearest`]'s scan of the
+    /// whole table, bit for bit: least distance, then least fuel with the
+    /// start, then the lowest index.
     pub fn nearest(&self, ctx: &StepContext, engine_on: bool, p_w: f64) -> Option<usize> {
         let order = if engine_on { &self.on } else { &self.off };
         Self::search(order, ctx, p_w).or_else(|| Self::search(&self.all, ctx, p_w))

@@ -12,6 +12,8 @@
 //! classes with docstrings; `emsbench/_emsbench.pyi` types this module.
 
 mod env;
+mod policy;
+mod score;
 mod vector;
 
 use std::path::PathBuf;
@@ -875,6 +877,7 @@ fn _emsbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(export_problem, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(score::score, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
