@@ -236,6 +236,9 @@ pub struct DpSolution {
     pub s: Vec<Option<f64>>,
     /// Fuel of the forward path including start fuel \[g\].
     pub fuel_g: f64,
+    /// The divisor of each step's fuel along the path (an n-state solve: the
+    /// engine temperature's efficiency coefficient); empty: 1 throughout.
+    pub fuel_divisor: Vec<f64>,
     /// The cost-to-go of every stage, when [`DpSettings::keep_cost_to_go`]
     /// (of the first, uniform pass of a certified solve).
     pub cost_to_go: Option<CostToGo>,
@@ -339,7 +342,14 @@ pub fn solve_with_slow_states(
         sol.slow_cost_to_go = Some(b.into_cost_to_go(p.steps.len()));
     }
     if settings.certify {
-        sol.certificate = Some(certify::bound_of_path(p, settings, &sol));
+        // The warm problem's bound holds where no slow state lowers the fuel.
+        let mut cert = certify::bound_of_path(p, settings, &sol);
+        if let Some((step, divisor)) =
+            multistate::divisor_above_one(slow, p.steps.len(), &sol.fuel_divisor)
+        {
+            cert.lower_bound = Err(Unavailable::SlowDivisor { step, divisor });
+        }
+        sol.certificate = Some(cert);
     }
     Ok(sol)
 }
