@@ -252,6 +252,9 @@ pub(crate) struct CycleData {
     pub model: Arc<Model>,
     pub cycle: Arc<DriveCycle>,
     pub tables: Vec<CandidateTable>,
+    /// The cycle's distance \[m\], the observation's denominator: summed
+    /// once here, not over the whole cycle at every step.
+    distance_m: f64,
     /// Each table's candidates in power order.
     orders: Vec<PowerOrder>,
     /// Battery power of action fraction +1 and −1 (as a magnitude) \[W\].
@@ -290,6 +293,7 @@ impl CycleData {
         let tables = py.detach(|| model.tables(&cycle)).map_err(|e| to_py(&e))?;
         let orders = tables.iter().map(PowerOrder::new).collect();
         Ok(CycleData {
+            distance_m: cycle.distance_m(),
             orders,
             power_scale_w: power_scale_w(&model),
             model,
@@ -459,7 +463,7 @@ impl EnvState {
             e.soc(),
             e.engine_on(),
             e.distance_m(),
-            d.cycle.distance_m(),
+            d.distance_m,
         ))
     }
 
