@@ -82,6 +82,15 @@ class EnvCore:
     @property
     def cycle(self) -> Cycle: ...
 
+class VecEnvCore:
+    def __init__(self, cores: list[EnvCore], num_envs: int, action_type: str) -> None: ...
+    def reset(self, cycle_index: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float32]: ...
+    def step(
+        self, actions: npt.NDArray[Any], next_cycle: npt.NDArray[np.int64] | None = None
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, npt.NDArray[Any]]]: ...
+    @property
+    def num_envs(self) -> int: ...
+
 def cycles() -> list[dict[str, Any]]: ...
 def default_settings() -> dict[str, Any]: ...
 def dp(
@@ -114,3 +123,27 @@ def run(
     experiments: bool = True,
     trajectories: str = "gz",
 ) -> list[dict[str, Any]]: ...
+def score(
+    out: str | PathLike[str],
+    policy: Any = None,
+    controller_cmd: str | None = None,
+    strategy: str | None = None,
+    s: float | None = None,
+    name: str = "python",
+    observation: str = "protocol",
+    action_type: str = "discrete",
+    levels: int = 11,
+    step_timeout: float = 10.0,
+    seed: int = 0,
+    train: list[str] | None = None,
+    generated: int = 3,
+    minutes: float = 20.0,
+    standard: bool = True,
+    soc_init: float | None = None,
+    vehicle: Vehicle | str | PathLike[str] | None = None,
+    soc_step: float = 0.001,
+    tolerance: float | None = None,
+    tolerance_g: float | None = None,
+    max_memory_gb: float | None = None,
+    settings: dict[str, Any] | str | PathLike[str] | None = None,
+) -> dict[str, Any]: ...
