@@ -291,6 +291,39 @@ pub struct Metrics {
     pub charge_depleting_km: Option<f64>,
     /// Wall time of the simulation \[s\].
     pub runtime_s: f64,
+    /// Where the car fell behind its cycle's trace: what it missed (absent
+    /// from the JSON of a cycle that was followed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace_miss: Option<TraceMissMetrics>,
+}
+
+/// What a car missed of its trace ([`crate::cycle::TraceMiss`]), for the
+/// metrics: `distance_km` is the achieved distance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TraceMissMetrics {
+    /// The target trace's distance \[km\].
+    pub target_distance_km: f64,
+    /// Target less achieved distance \[km\] (> 0).
+    pub distance_deficit_km: f64,
+    /// Steps whose target speed was not reached.
+    pub steps_missed: usize,
+    /// Start of the first step missed \[s\].
+    pub first_missed_time_s: f64,
+    /// Largest shortfall of the speed below the trace \[km/h\].
+    pub max_speed_shortfall_kmh: f64,
+}
+
+impl TraceMissMetrics {
+    /// The trace miss of an achieved cycle, `None` for a cycle followed.
+    pub fn of(cycle: &DriveCycle) -> Option<Self> {
+        cycle.trace_miss().map(|m| TraceMissMetrics {
+            target_distance_km: m.target_distance_m / 1e3,
+            distance_deficit_km: cycle.distance_deficit_m() / 1e3,
+            steps_missed: m.steps_missed,
+            first_missed_time_s: m.first_missed_time_s,
+            max_speed_shortfall_kmh: m.max_speed_shortfall_mps * 3.6,
+        })
+    }
 }
 
 /// Fuel corrected for the final SoC (thesis eq. 6.6, one-sided, one price):
@@ -780,6 +813,7 @@ pub fn metrics(
         },
         charge_depleting_km: charge_depleting_m.map(|m| m / 1e3),
         runtime_s,
+        trace_miss: TraceMissMetrics::of(cycle),
     }
 }
 

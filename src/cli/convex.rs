@@ -70,7 +70,7 @@ pub fn exec(a: &Args) -> Result<()> {
     );
     let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
     check_soc_step(&model, a.soc_step)?;
-    let cycle = load_cycle(&a.cycle)?;
+    let cycle = follow_cycle(&model, &load_cycle(&a.cycle)?)?;
     let settings = load_settings(a.settings.as_deref())?;
     let tables = model.tables_within(&cycle, max_memory(a.max_memory)?)?;
     let p = Problem::from_tables(&model, &cycle, &tables, a.soc_step);

@@ -115,7 +115,7 @@ pub fn exec(a: &Args) -> Result<()> {
                     }
                 );
             }
-            let cycle = load_cycle(spec)?;
+            let cycle = follow_cycle(&model, &load_cycle(spec)?)?;
             bar = progress::steps_bar(cycle.steps(), "dp backward");
             let progress = |done: usize| bar.set_position(done as u64);
             let (p, r) = solver::dp_on_cycle(&model, &cycle, &settings, &progress, started)?;

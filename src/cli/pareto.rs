@@ -64,7 +64,7 @@ pub fn exec(a: &Args) -> Result<()> {
     use emsbench::analysis::Objective;
     let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
     check_soc_step(&model, a.soc_step)?;
-    let cycle = load_cycle(&a.cycle)?;
+    let cycle = follow_cycle(&model, &load_cycle(&a.cycle)?)?;
     let settings = load_settings(a.settings.as_deref())?;
     let registry = emsbench::run::Registry::builtin();
     registry

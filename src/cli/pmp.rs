@@ -56,7 +56,7 @@ pub struct Args {
 
 pub fn exec(a: &Args) -> Result<()> {
     let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
-    let cycle = load_cycle(&a.cycle)?;
+    let cycle = follow_cycle(&model, &load_cycle(&a.cycle)?)?;
     let tables = model.tables(&cycle)?;
     let battery = battery_weights(a.loss_weight, a.wear_weight)?;
     let settings = PmpSettings {

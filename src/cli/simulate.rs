@@ -97,6 +97,7 @@ pub fn exec(a: &Args) -> Result<()> {
         ..SimOptions::default()
     };
     let model = Model::new(vehicle);
+    let cycle = model.follow(&cycle)?;
     let run = if a.strategy == "pmp" {
         let tables = model.tables(&cycle)?;
         let sol = solver::shoot_pmp(&model, &cycle, &tables, &PmpSettings::default(), &opts)
@@ -139,6 +140,16 @@ pub fn exec(a: &Args) -> Result<()> {
     println!("Ah throughput    {:.2} Ah", m.ah_throughput);
     println!("engine starts    {}", m.engine_starts);
     println!("EV share         {:.1} % of distance", 100.0 * m.ev_share);
+    if let Some(t) = &m.trace_miss {
+        println!(
+            "trace missed     {:.3} km short of {:.3} km ({} steps from t = {:.0} s, up to {:.1} km/h below the trace)",
+            t.distance_deficit_km,
+            t.target_distance_km,
+            t.steps_missed,
+            t.first_missed_time_s,
+            t.max_speed_shortfall_kmh
+        );
+    }
     println!("runtime          {:.4} s", m.runtime_s);
     if let Some(p) = &a.json {
         write_json(p, m)?;

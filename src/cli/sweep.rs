@@ -44,7 +44,7 @@ pub struct Args {
 
 pub fn exec(a: &Args) -> Result<()> {
     let model = Model::new(load_vehicle_file(a.vehicle.as_deref())?);
-    let cycle = load_cycle(&a.cycle)?;
+    let cycle = follow_cycle(&model, &load_cycle(&a.cycle)?)?;
     let settings = load_settings(a.settings.as_deref())?;
     let tables = model.tables(&cycle)?;
     let range = SweepSettings {

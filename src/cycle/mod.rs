@@ -9,11 +9,13 @@
 //! [`synth`] generates cycles like given ones (a Markov chain over speed ×
 //! acceleration); [`stats`] holds the statistics they are validated on.
 
+mod achieved;
 mod builtin;
 mod load;
 pub mod stats;
 pub mod synth;
 
+pub use achieved::TraceMiss;
 pub use builtin::{builtin, builtin_names, nedc, trip_names, TripSpec, TRIPS};
 pub use load::{load_csv, parse_csv};
 
@@ -44,6 +46,8 @@ pub struct DriveCycle {
     speed_mps: Vec<f64>,
     grade: Vec<f64>,
     estimated_distance_m: f64,
+    /// Set on an achieved trace that fell behind its target ([`TraceMiss`]).
+    trace_miss: Option<Box<TraceMiss>>,
 }
 
 /// Kinematics of one step `[t_k, t_{k+1}]`.
@@ -161,6 +165,7 @@ impl DriveCycle {
             speed_mps,
             grade,
             estimated_distance_m: 0.0,
+            trace_miss: None,
         };
         cycle.estimated_distance_m = cycle.distance_m();
         Ok(cycle)
@@ -305,6 +310,7 @@ impl DriveCycle {
             speed_mps,
             grade,
             estimated_distance_m: estimate,
+            trace_miss: None,
         })
     }
 }

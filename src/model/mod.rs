@@ -9,6 +9,10 @@ pub use crate::powertrain::{
     CandidateTable, Control, Demand, MachinePoint, Mode, OperatingPoint, StepData,
 };
 
+mod follow;
+
+pub use follow::ACH_SPEED_TOL_MPS;
+
 use rayon::prelude::*;
 
 use crate::cycle::DriveCycle;

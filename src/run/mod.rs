@@ -156,8 +156,10 @@ pub fn run(
             }
             let prepared = cycle::resolve(c)
                 .map_err(|e| (CaseStatus::Error, e.to_string()))
-                .and_then(|cy| match model.tables_within(&cy, spec.max_memory_bytes) {
-                    Ok(t) => Ok((cy, t)),
+                .and_then(|cy| match model.follow_tables(&cy, spec.max_memory_bytes) {
+                    // Where the car cannot meet the trace, every strategy and
+                    // the DP run on the one trace it achieves (model::follow).
+                    Ok(p) => Ok(p),
                     Err(e @ crate::model::TablesError::CannotFollow(_)) => {
                         Err((CaseStatus::CannotFollow, e.to_string()))
                     }
@@ -181,6 +183,12 @@ pub fn run(
                     let mut case = run_case(model, &cycle, &tables, s, spec);
                     // Name rows by the user's cycle spec, not the resolved name.
                     case.row.cycle = c.clone();
+                    if let (Some(miss), true) = (trace_miss_note(&cycle), case.row.status.is_ok()) {
+                        case.row.message = Some(match case.row.message.take() {
+                            Some(m) => format!("{miss}; {m}"),
+                            None => miss,
+                        });
+                    }
                     on_case(&case);
                     case
                 })
@@ -254,6 +262,26 @@ pub fn run(
     }
     out
 }
+
+/// The note a case on an achieved trace carries in its row's message (the
+/// run's CSV keeps its columns): the distance deficit, `None` for a cycle that
+/// was followed. The report reads it back by its prefix
+/// ([`TRACE_MISS_PREFIX`]).
+pub fn trace_miss_note(cycle: &crate::cycle::DriveCycle) -> Option<String> {
+    cycle.trace_miss().map(|m| {
+        format!(
+            "{TRACE_MISS_PREFIX} {:.3} km short of {:.3} km ({} steps from t = {:.0} s, up to {:.1} km/h below)",
+            cycle.distance_deficit_m() / 1e3,
+            m.target_distance_m / 1e3,
+            m.steps_missed,
+            m.first_missed_time_s,
+            m.max_speed_shortfall_mps * 3.6
+        )
+    })
+}
+
+/// How a row's message starts when its car missed the trace.
+pub const TRACE_MISS_PREFIX: &str = "trace missed:";
 
 /// Whether `fuel` is below the lower bound `l` beyond rounding (the bound's
 /// sums and the replay's are of thousands of terms: a relative 1e-9).
