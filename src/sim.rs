@@ -244,6 +244,10 @@ pub struct Trajectory {
     /// The layout's names of the operating points' controls, machines and wheel
     /// paths (the CSV's columns).
     pub labels: Labels,
+    /// The target trace's sample speeds [m/s] where the car fell behind it
+    /// (the samples' `speed_mps` are the achieved ones); `None` on a cycle
+    /// that was followed.
+    pub target_speed_mps: Option<Vec<f64>>,
 }
 
 impl Trajectory {
@@ -722,6 +726,7 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             battery: self.battery,
             starts: self.starts,
             labels: self.model.powertrain.labels(),
+            target_speed_mps: self.cycle.trace_miss().map(|m| m.target_speed_mps.clone()),
         };
         let mut metrics = metrics(
             &self.model,
@@ -869,6 +874,15 @@ pub fn trajectory_table(t: &Trajectory) -> Vec<(String, Vec<Option<f64>>)> {
         names.push("engine_temp_k".into());
         names.push("thermal_coefficient".into());
     }
+    // The target beside the achieved speed, only where they differ (a trace
+    // miss), so that a followed cycle's CSV keeps its columns.
+    let target = t
+        .target_speed_mps
+        .as_deref()
+        .filter(|v| v.len() == t.samples.len());
+    if target.is_some() {
+        names.push("target_speed_mps".into());
+    }
     let mut cols: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(t.samples.len()); names.len()];
     let rpm = |w: f64| w / crate::vehicle::RPM;
     let mut row = Vec::with_capacity(names.len());
@@ -906,6 +920,9 @@ pub fn trajectory_table(t: &Trajectory) -> Vec<(String, Vec<Option<f64>>)> {
         row.push(Some(p.friction_brake_w));
         if thermal {
             row.extend([s.engine_temp_k, s.thermal_coefficient]);
+        }
+        if let Some(v) = target {
+            row.push(Some(v[k]));
         }
         debug_assert_eq!(row.len(), names.len());
         for (c, v) in cols.iter_mut().zip(&row) {

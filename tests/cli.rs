@@ -137,17 +137,29 @@ fn bad_cycles_fail_cleanly() {
             "time_s,speed_mph\n0\n1\n",
             "header.csv:1: unknown column `speed_mph`",
         ),
-        // 0 → 100 km/h in one second.
-        (
-            "rocket.csv",
-            "time_s,speed_kmh\n0,0\n1,0\n2,100\n3,100\n",
-            "cannot follow the cycle at step 1 (t = 1.0 s",
-        ),
     ];
     for (name, text, expected) in cases {
         let p = write(d, name, text);
         fails_with(&["simulate", "--cycle", p.to_str().unwrap()], expected);
     }
+    // 0 → 100 km/h in one second is no bad input: the car falls behind the
+    // trace (a trace miss, tests/trace_miss.rs) and says by how much.
+    let rocket = write(
+        d,
+        "rocket.csv",
+        "time_s,speed_kmh\n0,0\n1,0\n2,100\n3,100\n",
+    );
+    let out = emsbench(&["simulate", "--cycle", rocket.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("trace missed"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     fails_with(
         &["simulate", "--cycle", "no-such-cycle"],
         "unknown cycle `no-such-cycle`",
@@ -497,14 +509,13 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
         "--soc-step",
         "0.002",
     ]);
-    // A cycle the car cannot follow is a finding of the car, not a failure of
-    // the method: its cases are rows with the step and the shortfall, said as
-    // notes; the run goes on and succeeds.
+    // A cycle the car cannot keep up with is a finding of the car, not a
+    // failure of the method: every case drives the trace the car achieves, its
+    // rows say the deficit, the run says it as a note and succeeds.
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(
-        stderr.contains("note: cannot_follow")
-            && stderr.contains("rocket.csv (the vehicle cannot follow the cycle at step 1"),
+        stderr.contains("note: trace missed") && stderr.contains("rocket.csv ("),
         "{stderr}"
     );
     let rows: serde_json::Value =
@@ -542,9 +553,13 @@ fn run_writes_a_scored_summary_and_keeps_failed_cases() {
                 assert_eq!(r["below_bound"], false, "{r}");
             }
         } else {
-            // The cycle the car cannot follow: a row per strategy, with the step.
-            assert_eq!(r["status"], "cannot_follow", "{r}");
-            assert!(r["message"].as_str().unwrap().contains("step 1"), "{r}");
+            // The trace the car achieves: a row per strategy, with the deficit.
+            assert!(!r["status"].as_str().unwrap().contains("fail"), "{r}");
+            assert_ne!(r["status"], "cannot_follow", "{r}");
+            assert!(
+                r["message"].as_str().unwrap().starts_with("trace missed:"),
+                "{r}"
+            );
         }
     }
     let csv = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();

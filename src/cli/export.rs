@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use super::common::{check_soc_step, load_cycle, load_vehicle, write_file};
+use super::common::{check_soc_step, follow_cycle, load_cycle, load_vehicle, write_file};
 use emsbench::model::Model;
 use emsbench::solver::Problem;
 
@@ -30,7 +30,8 @@ pub struct Args {
 pub fn exec(a: &Args) -> Result<()> {
     let model = Model::new(load_vehicle(a.vehicle.as_deref())?);
     check_soc_step(&model, a.soc_step)?;
-    let cycle = load_cycle(&a.cycle)?;
+    // The trace the car achieves, as `dp --cycle` solves it.
+    let cycle = follow_cycle(&model, &load_cycle(&a.cycle)?)?;
     let problem = Problem::build(&model, &cycle, a.soc_step)?;
     let text = serde_json::to_string(&problem.to_file())?;
     write_file(&a.output, text.as_bytes())?;

@@ -341,6 +341,34 @@ pub fn exec(a: &Args) -> Result<()> {
             out.join("report.md").display()
         );
     }
+    // Trace misses: once per vehicle and cycle (every strategy and the DP ran
+    // on the same achieved trace, so the note is the same on each row).
+    let mut missed: Vec<String> = Vec::new();
+    for (p, o, _) in &finished.vehicles {
+        for c in &o.cases {
+            let Some(m) = c.row.message.as_deref() else {
+                continue;
+            };
+            let Some(note) = m.strip_prefix(emsbench::run::TRACE_MISS_PREFIX) else {
+                continue;
+            };
+            let note = note.split("; ").next().unwrap_or(note).trim();
+            let what = if suite {
+                format!("{}: {} ({note})", p.name, c.row.cycle)
+            } else {
+                format!("{} ({note})", c.row.cycle)
+            };
+            if !missed.contains(&what) {
+                missed.push(what);
+            }
+        }
+    }
+    if !missed.is_empty() {
+        eprintln!(
+            "note: trace missed (the car fell behind the trace where no control meets it; every strategy and the DP drove the same achieved trace): {}",
+            missed.join(", ")
+        );
+    }
     if !failed.is_empty() {
         for (v, r) in &failed {
             let v = if suite {

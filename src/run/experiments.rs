@@ -93,7 +93,10 @@ pub(super) fn sweep_on(
     settings: &StrategySettings,
 ) -> Result<crate::analysis::SweepResult, String> {
     let cycle = cycle::resolve(spec).map_err(|e| e.to_string())?;
-    let tables = model.tables(&cycle).map_err(|e| e.to_string())?;
+    // On the trace the car achieves, as the run's cases on it.
+    let (cycle, tables) = model
+        .follow_tables(&cycle, crate::limits::DEFAULT_MAX_MEMORY_BYTES)
+        .map_err(|e| e.to_string())?;
     // The CLI's default range first (the thesis's car); where it gives too few
     // points on a side (a car whose charge costs more), the wider range that
     // derives a vehicle's factors.

@@ -183,7 +183,9 @@ pub fn run(
                     let mut case = run_case(model, &cycle, &tables, s, spec);
                     // Name rows by the user's cycle spec, not the resolved name.
                     case.row.cycle = c.clone();
-                    if let (Some(miss), true) = (trace_miss_note(&cycle), case.row.status.is_ok()) {
+                    // Every row on an achieved trace says so, whatever its
+                    // status (a PMP finding or a failure ran on it too).
+                    if let Some(miss) = trace_miss_note(&cycle) {
                         case.row.message = Some(match case.row.message.take() {
                             Some(m) => format!("{miss}; {m}"),
                             None => miss,
@@ -265,8 +267,8 @@ pub fn run(
 
 /// The note a case on an achieved trace carries in its row's message (the
 /// run's CSV keeps its columns): the distance deficit, `None` for a cycle that
-/// was followed. The report reads it back by its prefix
-/// ([`TRACE_MISS_PREFIX`]).
+/// was followed. It starts with [`TRACE_MISS_PREFIX`], by which `emsbench run`
+/// finds it for its closing note; the report's *Every case* shows it.
 pub fn trace_miss_note(cycle: &crate::cycle::DriveCycle) -> Option<String> {
     cycle.trace_miss().map(|m| {
         format!(
