@@ -91,6 +91,32 @@ fn a_prius_falls_behind_us06_instead_of_refusing_it() {
 }
 
 #[test]
+fn a_missed_step_leaves_every_strategy_a_control_at_any_soc() {
+    // Where the car falls behind, its speed leaves a control that does not
+    // charge the battery and one that does not discharge it: the table's edge
+    // alone left the power-split Priuses one control that only charged at
+    // trip4's t = 6636 s, which PMP near the top of the window could not take.
+    for name in ["toyota-prius-fastsim", "toyota-prius-like"] {
+        let m = Model::new(library::entry(name).unwrap().vehicle().unwrap());
+        let us06 = cycle::builtin("us06").unwrap();
+        let a = m.follow(&us06).unwrap();
+        let tables = m.tables(&a).unwrap();
+        let mut missed = 0;
+        for k in 0..a.steps() {
+            if a.speed_mps()[k + 1] < us06.speed_mps()[k + 1] {
+                missed += 1;
+                let p = &tables[k].power_w;
+                assert!(
+                    p.iter().any(|w| *w >= 0.0) && p.iter().any(|w| *w <= 0.0),
+                    "{name}: step {k}: battery powers {p:?}"
+                );
+            }
+        }
+        assert_eq!(missed, a.trace_miss().unwrap().steps_missed, "{name}");
+    }
+}
+
+#[test]
 fn every_causal_strategy_drives_the_same_achieved_trace() {
     let m = prius();
     let a = m.follow(&cycle::builtin("us06").unwrap()).unwrap();

@@ -7,7 +7,10 @@ parity table asks for, cold (the file's engine start temperature) and hot
 (363 K, the Sonata only: the Prius file has no engine thermal model), with
 FASTSim's own controller and SoC balancing (`SimDrive.run()`), and writes one
 row per run: fuel energy, start and end SoC, distance, and whether FASTSim
-completed the cycle. A second CSV per Sonata run holds FASTSim's per-step
+completed the cycle. Where FASTSim refuses a cycle under its default
+`trace_miss_opts = Error`, it is run again with `Allow` (it falls behind the
+trace, as emsbench does): those rows go to fastsim-runs-allow.csv, apart from
+the parity rows. A second CSV per Sonata run holds FASTSim's per-step
 engine history (fuel power, shaft power, achieved speed, temperature,
 efficiency coefficient) for the replay of emsbench's thermal model.
 
@@ -67,10 +70,47 @@ def has_thermal(path):
     return isinstance(t, dict) and "FuelConverterThermal" in t
 
 
+def allow_run(path, temp_k, cyc_name, t, v, row):
+    """A run FASTSim refused under its default `trace_miss_opts = Error`, again
+    with `Allow` (the car falls behind the trace, as emsbench's trace miss):
+    fuel, SoC and the achieved distance, for fastsim-runs-allow.csv."""
+    veh = vehicle(path, temp_k)
+    cyc = fsim.Cycle.from_dict({"time_seconds": t, "speed_meters_per_second": v, "name": cyc_name})
+    sd = fsim.SimDrive(veh, cyc)
+    d = sd.to_dict()
+    d["sim_params"]["trace_miss_opts"] = "Allow"
+    sd = fsim.SimDrive.from_dict(d)
+    out = {k: row[k] for k in ("vehicle", "cycle", "start")}
+    try:
+        sd.run()
+    except Exception as e:
+        out.update(completed=0, message=str(e).splitlines()[0][:200])
+        return out
+    d = sd.to_dict()
+    hev = d["veh"]["pt_type"]["HEV"]
+    res_h = hev["res"]["history"]
+    vs = d["veh"]["history"]
+    out.update(
+        completed=1,
+        message="trace_miss_opts Allow",
+        fuel_energy_j=hev["fc"]["state"]["energy_fuel_joules"],
+        soc_start=res_h["soc"][0],
+        soc_end=res_h["soc"][-1],
+        distance_m=vs["dist_meters"][-1],
+        distance_cycle_m=sum(
+            0.5 * (v[k] + v[k + 1]) * (t[k + 1] - t[k]) for k in range(len(t) - 1)
+        ),
+        temp_end_k="",
+    )
+    print(out, flush=True)
+    return out
+
+
 def main():
     exe, out_dir = sys.argv[1], Path(sys.argv[2])
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
+    allowed = []
     for cyc_name in CYCLES:
         t, v = cycle_samples(exe, cyc_name)
         for car, path in CARS.items():
@@ -87,6 +127,7 @@ def main():
                 except Exception as e:  # FASTSim refuses a trace it cannot follow
                     row.update(completed=0, message=str(e).splitlines()[0][:200])
                     rows.append(row)
+                    allowed.append(allow_run(path, temp_k, cyc_name, t, v, row))
                     continue
                 d = sd.to_dict()
                 hev = d["veh"]["pt_type"]["HEV"]
@@ -167,11 +208,12 @@ def main():
         "vehicle", "cycle", "start", "completed", "fuel_energy_j", "soc_start", "soc_end",
         "distance_m", "distance_cycle_m", "temp_end_k", "message",
     ]
-    with (out_dir / "fastsim-runs.csv").open("w") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
-        w.writeheader()
-        for r in rows:
-            w.writerow({c: r.get(c, "") for c in cols})
+    for name, table in (("fastsim-runs.csv", rows), ("fastsim-runs-allow.csv", allowed)):
+        with (out_dir / name).open("w") as f:
+            w = csv.DictWriter(f, fieldnames=cols)
+            w.writeheader()
+            for r in table:
+                w.writerow({c: r.get(c, "") for c in cols})
 
 
 if __name__ == "__main__":

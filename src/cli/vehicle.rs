@@ -58,9 +58,11 @@ pub enum Action {
         fastsim: PathBuf,
         /// The layout to write (required: FASTSim's file does not say which
         /// gearing the car has, and the choice changes its fuel). Without it
-        /// the command lists the kinds and what each means: p2 (FASTSim's own
-        /// parallel topology, with an assumed six-speed gearbox) or
-        /// power-split (THS-II, the planetary and MG1 from the 2016 Prius).
+        /// the command lists the kinds and what each means: fastsim
+        /// (FASTSim 3's own power-based HEV model, for parity with FASTSim and
+        /// its controller `fastsim-rgwdb`), p2 (FASTSim's parallel topology
+        /// with an assumed six-speed gearbox) or power-split (THS-II, the
+        /// planetary and MG1 from the 2016 Prius).
         #[arg(long, value_name = "KIND")]
         kind: Option<String>,
         /// Write the vehicle file here (atomically) instead of printing it.

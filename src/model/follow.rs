@@ -13,11 +13,14 @@
 //! the trip short by a distance deficit.
 //!
 //! Here a step's limit is not one power but the candidate table: the step is
-//! met when its table is not empty. So the end speed is found by bisection on
-//! the table's emptiness between 0 (decelerating to rest is braking, which the
-//! friction brakes always allow) and the target, keeping the highest speed
-//! found feasible; the next step starts from it toward the target's next
-//! sample, as in FASTSim. The tables are SoC-independent, so the achieved trace
+//! met when its table is not empty. So the end speed is found by bisection
+//! between 0 (decelerating to rest is braking, which the friction brakes
+//! always allow) and the target, keeping the highest speed found feasible; the
+//! next step starts from it toward the target's next sample, as in FASTSim.
+//! Unlike FASTSim, whose limit is the battery's power at the current SoC (so
+//! its achieved trace is its controller's), the speed of a missed step must
+//! leave a control that does not charge the battery and one that does not
+//! discharge it, so that every strategy can drive it from any SoC. The tables are SoC-independent, so the achieved trace
 //! is one per vehicle and cycle, the same for every strategy and the DP.
 
 use super::{CandidateTable, Demand, Model};
@@ -25,9 +28,15 @@ use crate::cycle::{DriveCycle, StepKinematics};
 use crate::error::CannotFollow;
 
 /// The bisection on a missed step's end speed stops when its bracket is this
-/// narrow [m/s] (a micrometre per second; FASTSim's own Newton tolerance is
-/// relative, `ach_speed_tol` 1e-9 of the speed).
+/// narrow [m/s] (a micrometre per second; FASTSim 3.1.0's own Newton solve is
+/// looser: `ach_speed_tol` 1e-3 relative, at most `ach_speed_max_iter` 3
+/// iterations).
 pub const ACH_SPEED_TOL_MPS: f64 = 1e-6;
+
+/// Speeds tried on a missed step, evenly from rest to the target, before the
+/// bisection refines between the highest that leaves a control of each sign
+/// of battery power and the next.
+pub const ACH_SPEED_SCAN: usize = 64;
 
 impl Model {
     /// The trace this vehicle achieves on `cycle`: the cycle itself (a clone,
@@ -68,10 +77,32 @@ impl Model {
             if meets(0.0, &mut table).is_err() {
                 return Err(first.unwrap_or(err));
             }
-            let (mut lo, mut hi) = (0.0, target[k + 1]);
+            // The end speed of a missed step is one every strategy can drive
+            // from any SoC of the window, where the powertrain allows it: its
+            // table holds a control that does not charge the battery (usable at
+            // the window's top) and one that does not discharge it (at its
+            // bottom). The table's edge alone can leave one control that only
+            // charges (a power-split at its limit), which a strategy near the
+            // top of the window cannot take. That pair need not exist at low
+            // speeds (braking to rest may only regenerate), so the highest
+            // speed with it is found on a grid from the target down, then
+            // refined by bisection; where no speed has it, the table's
+            // emptiness alone decides, from rest up.
+            let both_ways = |t: &CandidateTable| {
+                t.power_w.iter().any(|p| *p >= 0.0) && t.power_w.iter().any(|p| *p <= 0.0)
+            };
+            let v_max = target[k + 1];
+            let grid = |i: usize| v_max * i as f64 / ACH_SPEED_SCAN as f64;
+            let found = (0..ACH_SPEED_SCAN)
+                .rev()
+                .find(|&i| meets(grid(i), &mut table).is_ok() && both_ways(&table));
+            let (strict, mut lo, mut hi) = match found {
+                Some(i) => (true, grid(i), grid(i + 1)),
+                None => (false, 0.0, v_max),
+            };
             while hi - lo > ACH_SPEED_TOL_MPS {
                 let mid = 0.5 * (lo + hi);
-                if meets(mid, &mut table).is_ok() {
+                if meets(mid, &mut table).is_ok() && (!strict || both_ways(&table)) {
                     lo = mid;
                 } else {
                     hi = mid;

@@ -11,7 +11,7 @@ pub use crate::powertrain::{
 
 mod follow;
 
-pub use follow::ACH_SPEED_TOL_MPS;
+pub use follow::{ACH_SPEED_SCAN, ACH_SPEED_TOL_MPS};
 
 use rayon::prelude::*;
 
