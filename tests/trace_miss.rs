@@ -102,10 +102,10 @@ fn a_missed_step_leaves_every_strategy_a_control_at_any_soc() {
         let a = m.follow(&us06).unwrap();
         let tables = m.tables(&a).unwrap();
         let mut missed = 0;
-        for k in 0..a.steps() {
+        for (k, t) in tables.iter().enumerate() {
             if a.speed_mps()[k + 1] < us06.speed_mps()[k + 1] {
                 missed += 1;
-                let p = &tables[k].power_w;
+                let p = &t.power_w;
                 assert!(
                     p.iter().any(|w| *w >= 0.0) && p.iter().any(|w| *w <= 0.0),
                     "{name}: step {k}: battery powers {p:?}"
