@@ -244,6 +244,10 @@ pub struct Trajectory {
     /// The layout's names of the operating points' controls, machines and wheel
     /// paths (the CSV's columns).
     pub labels: Labels,
+    /// The target trace's sample speeds [m/s] where the car fell behind it
+    /// (the samples' `speed_mps` are the achieved ones); `None` on a cycle
+    /// that was followed.
+    pub target_speed_mps: Option<Vec<f64>>,
 }
 
 impl Trajectory {
@@ -291,6 +295,39 @@ pub struct Metrics {
     pub charge_depleting_km: Option<f64>,
     /// Wall time of the simulation \[s\].
     pub runtime_s: f64,
+    /// Where the car fell behind its cycle's trace: what it missed (absent
+    /// from the JSON of a cycle that was followed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace_miss: Option<TraceMissMetrics>,
+}
+
+/// What a car missed of its trace ([`crate::cycle::TraceMiss`]), for the
+/// metrics: `distance_km` is the achieved distance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TraceMissMetrics {
+    /// The target trace's distance \[km\].
+    pub target_distance_km: f64,
+    /// Target less achieved distance \[km\] (> 0).
+    pub distance_deficit_km: f64,
+    /// Steps whose target speed was not reached.
+    pub steps_missed: usize,
+    /// Start of the first step missed \[s\].
+    pub first_missed_time_s: f64,
+    /// Largest shortfall of the speed below the trace \[km/h\].
+    pub max_speed_shortfall_kmh: f64,
+}
+
+impl TraceMissMetrics {
+    /// The trace miss of an achieved cycle, `None` for a cycle followed.
+    pub fn of(cycle: &DriveCycle) -> Option<Self> {
+        cycle.trace_miss().map(|m| TraceMissMetrics {
+            target_distance_km: m.target_distance_m / 1e3,
+            distance_deficit_km: cycle.distance_deficit_m() / 1e3,
+            steps_missed: m.steps_missed,
+            first_missed_time_s: m.first_missed_time_s,
+            max_speed_shortfall_kmh: m.max_speed_shortfall_mps * 3.6,
+        })
+    }
 }
 
 /// Fuel corrected for the final SoC (thesis eq. 6.6, one-sided, one price):
@@ -689,6 +726,7 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             battery: self.battery,
             starts: self.starts,
             labels: self.model.powertrain.labels(),
+            target_speed_mps: self.cycle.trace_miss().map(|m| m.target_speed_mps.clone()),
         };
         let mut metrics = metrics(
             &self.model,
@@ -780,6 +818,7 @@ pub fn metrics(
         },
         charge_depleting_km: charge_depleting_m.map(|m| m / 1e3),
         runtime_s,
+        trace_miss: TraceMissMetrics::of(cycle),
     }
 }
 
@@ -835,6 +874,15 @@ pub fn trajectory_table(t: &Trajectory) -> Vec<(String, Vec<Option<f64>>)> {
         names.push("engine_temp_k".into());
         names.push("thermal_coefficient".into());
     }
+    // The target beside the achieved speed, only where they differ (a trace
+    // miss), so that a followed cycle's CSV keeps its columns.
+    let target = t
+        .target_speed_mps
+        .as_deref()
+        .filter(|v| v.len() == t.samples.len());
+    if target.is_some() {
+        names.push("target_speed_mps".into());
+    }
     let mut cols: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(t.samples.len()); names.len()];
     let rpm = |w: f64| w / crate::vehicle::RPM;
     let mut row = Vec::with_capacity(names.len());
@@ -872,6 +920,9 @@ pub fn trajectory_table(t: &Trajectory) -> Vec<(String, Vec<Option<f64>>)> {
         row.push(Some(p.friction_brake_w));
         if thermal {
             row.extend([s.engine_temp_k, s.thermal_coefficient]);
+        }
+        if let Some(v) = target {
+            row.push(Some(v[k]));
         }
         debug_assert_eq!(row.len(), names.len());
         for (c, v) in cols.iter_mut().zip(&row) {
