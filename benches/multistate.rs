@@ -3,7 +3,7 @@
 //! 0.1 % and the default temperature spacing (2 K: 40 temperature nodes on
 //! this cycle), SoC × temperature × engine on/off. Goal: ≤ 10 s and ≤ 4 GB on
 //! a 2-core machine. The solve's fuel, grid, candidate evaluations per
-//! second and state memory are printed once before it is timed; the peak
+//! second and bytes per state are printed once before it is timed; the peak
 //! resident memory of the process after the timing.
 
 use std::time::Instant;
@@ -35,14 +35,14 @@ fn bench(c: &mut Criterion) {
     let nodes: usize = s.slow_axes.iter().map(|a| a.nodes.len()).product();
     eprintln!(
         "wltc3b cold: {:.2} g; {} temperature nodes × {} SoC points × {} engine states; \
-         {:.3e} evaluations in {secs:.2} s ({:.3e}/s); state {:.0} MB; kernel {:?}",
+         {:.3e} evaluations in {secs:.2} s ({:.3e}/s); {} bytes per state and stage; kernel {:?}",
         s.fuel_g,
         nodes,
         s.soc_points,
         s.engine_states,
         s.evaluations as f64,
         s.evaluations as f64 / secs,
-        s.state_bytes as f64 / 1e6,
+        s.state_bytes,
         s.kernel,
     );
     let mut g = c.benchmark_group("multistate_wltc3b_sonata_cold");
