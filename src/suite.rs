@@ -105,6 +105,15 @@ pub struct Planned {
     pub hot_start_k: Option<f64>,
 }
 
+impl Planned {
+    /// The cases its run will report, the cold-start experiment's included
+    /// (a progress bar's total).
+    pub fn cases(&self) -> usize {
+        let once = self.spec.cycles.len() * self.spec.strategies.len();
+        once * (1 + usize::from(self.hot_start_k.is_some()))
+    }
+}
+
 /// Resolves and checks everything before the first solve: a typo is one
 /// message, not one failure per case. `note` receives what a front end should
 /// tell (factors derived for a file without them).

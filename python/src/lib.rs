@@ -786,10 +786,7 @@ fn run(
                 v.push(n);
             }
         })?;
-        counter.total = planned
-            .iter()
-            .map(|p| p.spec.cycles.len() * p.spec.strategies.len())
-            .sum();
+        counter.total = planned.iter().map(suite::Planned::cases).sum();
         let r = suite::execute(&req, planned, &AtomicBool::new(false), &counter);
         if counter.tty {
             eprintln!("\r\x1b[K");

@@ -141,15 +141,7 @@ pub fn exec(a: &Args) -> Result<()> {
     let stop = progress::stop_on_ctrl_c(
         "interrupted: finishing the running cases, then writing the summary (Ctrl-C again to quit now)",
     );
-    let total: usize = planned
-        .iter()
-        // The cold-start experiment runs every case a second time.
-        .map(|p| {
-            p.spec.cycles.len()
-                * p.spec.strategies.len()
-                * (1 + usize::from(p.hot_start_k.is_some()))
-        })
-        .sum();
+    let total: usize = planned.iter().map(emsbench::suite::Planned::cases).sum();
     let bar = progress::bar(
         total,
         "run [{bar:40}] {pos}/{len} cases ({elapsed}, eta {eta}) {msg}",
