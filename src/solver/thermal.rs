@@ -1,4 +1,4 @@
-//! The engine's temperature as a slow state of the DP ([`dp::SlowStates`]):
+//! The engine's temperature as a slow state of the DP ([`SlowStates`]):
 //! the simulator's thermal model ([`EngineThermal`], FASTSim 3's lumped
 //! engine), step by step in the simulator's own order, so that the DP's path
 //! burns in the replay what it burnt in the recursion.

@@ -327,9 +327,10 @@ impl backward::Backward {
 }
 
 /// [`solve`] over SoC × the slow states `slow` (the engine temperature, say)
-/// × engine state: the n-state DP ([`multistate`]), with the certificate of
-/// [`certify::bound_of_path`] when `settings.certify` (the lower bound of
-/// the problem's own fuel: `slow`'s fuel divisors are ≤ 1, so it holds).
+/// × engine state: the n-state DP (`multistate.rs`), with the certificate of
+/// the warm problem's bound of its path when `settings.certify` (the lower
+/// bound of the problem's own fuel: `slow`'s fuel divisors are ≤ 1, checked,
+/// so it holds; docs/multistate-dp.md).
 /// No refinement: a tolerance is checked, not pursued.
 pub fn solve_with_slow_states(
     p: &Problem,
