@@ -175,17 +175,7 @@ pub(super) fn backward(
     }
     let mut history = vec![0f32; total];
     let mut boundaries: Vec<Option<Boundary>> = vec![None; n + 1];
-    let mut jn: Vec<f64> = g
-        .soc
-        .iter()
-        .map(|&s| {
-            if s >= p.soc.final_min {
-                0.0
-            } else {
-                f64::INFINITY
-            }
-        })
-        .collect();
+    let mut jn: Vec<f64> = g.terminal(p.soc.final_min);
     if states == 2 {
         jn.extend_from_within(..m);
     }

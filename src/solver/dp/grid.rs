@@ -82,6 +82,15 @@ pub(super) struct Grid {
 }
 
 impl Grid {
+    /// The terminal cost `J_N` per grid point: 0 at or above the final SoC
+    /// bound, `+∞` below it.
+    pub(super) fn terminal(&self, final_min: f64) -> Vec<f64> {
+        self.soc
+            .iter()
+            .map(|&s| if s >= final_min { 0.0 } else { f64::INFINITY })
+            .collect()
+    }
+
     pub(super) fn new(p: &Problem, step: f64) -> Self {
         let span = p.soc.max - p.soc.min;
         // Largest m with min + (m−1)·step ≤ max (a small slack absorbs rounding).

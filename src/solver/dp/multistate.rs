@@ -331,17 +331,7 @@ fn backward(
     let (nodes, dims) = (sg.nodes, sg.axes.len());
     let row = states * m;
     let mut history = vec![0f32; (n + 1) * nodes * row];
-    let terminal: Vec<f64> = g
-        .soc
-        .iter()
-        .map(|&s| {
-            if s >= p.soc.final_min {
-                0.0
-            } else {
-                f64::INFINITY
-            }
-        })
-        .collect();
+    let terminal = g.terminal(p.soc.final_min);
     let mut jn: Vec<f64> = (0..nodes * states).flat_map(|_| terminal.clone()).collect();
     let mut jc = vec![f64::INFINITY; nodes * row];
     let mut boundaries: Vec<Option<SlowBoundary>> = vec![None; n + 1];
