@@ -749,8 +749,15 @@ fn battery_reason(ctx: &StepContext) -> String {
     // The limit met by the candidate that comes closest: the least-power one.
     let i =
         (0..ctx.table.len()).min_by(|&a, &b| ctx.table.power_w[a].total_cmp(&ctx.table.power_w[b]));
-    match i.map(|i| ctx.battery(i)) {
-        Some(Err(limit)) => format!("even the least-discharging control: {limit}"),
+    match i.map(|i| (i, ctx.battery(i))) {
+        // The strategy emptied the battery before a step the rest of the
+        // powertrain cannot drive alone: the trace (the same for every
+        // strategy, so that gaps compare) cannot be followed from here.
+        Some((i, Err(limit @ BatteryLimit::BelowSocMin(_)))) => format!(
+            "even the least-discharging control: {limit}; this step needs at least {:.1} kW from the battery, and the strategy came to it with the battery empty (every strategy drives the same trace: one that keeps charge for such a step follows it)",
+            ctx.table.power_w[i] / 1e3
+        ),
+        Some((_, Err(limit))) => format!("even the least-discharging control: {limit}"),
         _ => "no candidate".to_string(),
     }
 }

@@ -317,3 +317,88 @@ fn the_fastsim_layout_replays_fastsims_fuel_and_battery_step_by_step() {
     }
     assert!(replayed >= 2, "{replayed} completed FASTSim runs in {dir}");
 }
+
+/// How close to the bottom of its window a battery counts as empty.
+const EMPTY_SOC_TOL: f64 = 1e-3;
+/// How far below the trace a speed counts as behind it [m/s].
+const BEHIND_TOL_MPS: f64 = 0.1;
+
+/// `fastsim-rgwdb` cannot finish the Prius's US06 (it meets a step the engine
+/// cannot drive alone with the battery empty): FASTSim's own controller, run
+/// by FASTSim with `trace_miss_opts = Allow`, empties the same battery on the
+/// same cycle and falls behind the trace there. emsbench's trace is the same
+/// for every strategy (so that gaps compare), so the replica stops where
+/// FASTSim would slow down, and says why.
+#[test]
+fn fastsims_own_controller_empties_the_prius_battery_on_us06_too() {
+    let Ok(dir) = std::env::var("EMSBENCH_FASTSIM_PEER") else {
+        eprintln!(
+            "EMSBENCH_FASTSIM_PEER unset: no FASTSim runs (scripts/fastsim-peer/run.sh makes them)"
+        );
+        return;
+    };
+    let car = "2016_TOYOTA_Prius_Two";
+    let runs = std::fs::read_to_string(format!("{dir}/fastsim-runs-allow.csv")).unwrap();
+    let row: Vec<&str> = runs
+        .lines()
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|f| f[0] == car && f[1] == "us06")
+        .expect("FASTSim's Allow run of the Prius on US06");
+    assert_eq!(
+        row[3], "1",
+        "FASTSim did not finish US06 with Allow: {row:?}"
+    );
+    let soc0: f64 = row[5].parse().unwrap();
+    let (text, _) = FastsimFile::load(&fastsim_file(car))
+        .unwrap()
+        .import(ImportKind::Fastsim)
+        .unwrap();
+    let model =
+        Model::new(Vehicle::from_config(VehicleConfig::from_toml(&text, car).unwrap()).unwrap());
+    let Powertrain::Fastsim(p) = &model.powertrain else {
+        unreachable!()
+    };
+    let target = emsbench::cycle::builtin("us06").unwrap();
+    let cycle = model.follow(&target).unwrap();
+    let opts = SimOptions {
+        factors: Some(Factors {
+            s_dis: 3.0,
+            s_chg: 3.0,
+            s_sustain: 3.0,
+            derived_for: None,
+        }),
+        soc_init: Some(soc0),
+        ..SimOptions::default()
+    };
+    let err = sim::simulate(&model, &cycle, &mut FastsimRgwdb::new(), &opts).unwrap_err();
+    let emsbench::error::SimError::BatteryInfeasible { step, soc, .. } = err.clone() else {
+        panic!("not a battery stop: {err}");
+    };
+    assert!(soc - p.soc_min < EMPTY_SOC_TOL, "{err}");
+    assert!(err.to_string().contains("battery empty"), "{err}");
+
+    let steps: Vec<Vec<f64>> =
+        csv::Reader::from_path(format!("{dir}/steps-{car}-us06-cold-allow.csv"))
+            .unwrap()
+            .records()
+            .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+            .collect();
+    assert_eq!(steps.len(), target.speed_mps().len());
+    let empty = |k: usize| steps[k][1] - p.soc_min < EMPTY_SOC_TOL;
+    let behind_when_empty: Vec<f64> = (0..steps.len())
+        .filter(|&k| empty(k) && target.speed_mps()[k] - steps[k][13] > BEHIND_TOL_MPS)
+        .map(|k| steps[k][0])
+        .collect();
+    let empty_s = (0..steps.len()).filter(|&k| empty(k)).count();
+    println!(
+        "Prius US06: fastsim-rgwdb stops at t = {:.0} s, SoC {soc:.6} (window from {}); FASTSim's own controller: battery empty {empty_s} s of {}, behind the trace with it empty at t = {behind_when_empty:?} s",
+        target.time_s()[step],
+        p.soc_min,
+        steps.len()
+    );
+    assert!(
+        behind_when_empty.iter().any(|t| (t - target.time_s()[step]).abs() < 60.0),
+        "FASTSim is not behind the trace with its battery empty near t = {} s: {behind_when_empty:?}",
+        target.time_s()[step]
+    );
+}

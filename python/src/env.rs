@@ -19,7 +19,9 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::{chain, cycle_of, model_of, to_py, to_python, trajectory_dict, value_error, PyCycle};
+use crate::{
+    chain, cycle_of, followed, model_of, to_py, to_python, trajectory_dict, value_error, PyCycle,
+};
 
 /// What a step returns to Python: (observation, reward, terminated, info).
 type StepOutput<'py> = (Bound<'py, PyArray1<f32>>, f64, bool, Bound<'py, PyDict>);
@@ -721,8 +723,8 @@ impl EnvCore {
         levels: usize,
         soc_step: f64,
     ) -> PyResult<Self> {
-        let cycle = cycle_of(cycle)?;
         let model = model_of(py, vehicle)?;
+        let cycle = followed(py, &model, cycle_of(cycle)?)?;
         let data = CycleData::new(py, cycle, model, levels, soc_step)?;
         Ok(EnvCore {
             state: EnvState::new(Arc::new(data)),

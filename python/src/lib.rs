@@ -401,6 +401,21 @@ fn cycle_of(obj: &Bound<'_, PyAny>) -> PyResult<Arc<DriveCycle>> {
     ))
 }
 
+/// The cycle `model`'s car drives, as every command drives it
+/// ([`Model::follow`]): the cycle itself, or where the powertrain cannot meet
+/// the trace the achieved one, said by a `UserWarning` (the results carry the
+/// deficit: `metrics["trace_miss"]`); a car that cannot move at all
+/// raises.
+fn followed(py: Python<'_>, model: &Model, cycle: Arc<DriveCycle>) -> PyResult<Arc<DriveCycle>> {
+    let achieved = py.detach(|| model.follow(&cycle)).map_err(|e| to_py(&e))?;
+    let Some(line) = achieved.trace_miss_line() else {
+        return Ok(cycle);
+    };
+    let warnings = py.import("warnings")?;
+    warnings.call_method1("warn", (line,))?;
+    Ok(Arc::new(achieved))
+}
+
 fn model_of(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Arc<Model>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(PyVehicle::builtin(py, "v60-phev-like")?.model);
@@ -569,6 +584,7 @@ fn dp<'py>(
         tolerance,
         ..DpSettings::default()
     };
+    let cycle = followed(py, &model, cycle)?;
     let started = Instant::now();
     let (problem, run, report, solve_s) = py.detach(|| {
         let (problem, run) = solver::dp_on_cycle(&model, &cycle, &settings, &|_| {}, started)
@@ -619,8 +635,8 @@ fn pmp<'py>(
     dynamic_costate: bool,
     engine_costate: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let cycle = cycle_of(cycle)?;
     let model = model_of(py, vehicle)?;
+    let cycle = followed(py, &model, cycle_of(cycle)?)?;
     let settings = PmpSettings {
         dynamic_costate,
         engine_costate,
@@ -655,8 +671,8 @@ fn simulate<'py>(
     s: Option<f64>,
     trip_km: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let cycle = cycle_of(cycle)?;
     let model = model_of(py, vehicle)?;
+    let cycle = followed(py, &model, cycle_of(cycle)?)?;
     let settings = settings_of(settings)?;
     if let Some(km) = trip_km {
         if !(km.is_finite() && km > 0.0 && km <= 1e6) {
@@ -705,8 +721,8 @@ fn export_problem<'py>(
     soc_step: f64,
     path: Option<PathBuf>,
 ) -> PyResult<String> {
-    let cycle = cycle_of(cycle)?;
     let model = model_of(py, vehicle)?;
+    let cycle = followed(py, &model, cycle_of(cycle)?)?;
     let b = &model.vehicle.config.battery;
     emsbench::limits::check_soc_step("soc_step", soc_step, b.soc_min, b.soc_max)
         .map_err(|e| to_py(&e))?;

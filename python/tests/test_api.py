@@ -11,6 +11,7 @@ import pytest
 
 import emsbench
 from conftest import assert_trajectory_equals_csv, run_cli
+from emsbench.gym import HybridEmsEnv
 
 # Timings differ between two runs; every other figure must not.
 TIMINGS = {"backward_s", "forward_s", "runtime_s", "evaluations_per_s", "peak_memory_mb", "solve_s", "bound_s"}
@@ -196,11 +197,37 @@ def test_bad_input_raises_never_aborts(call, error, match):
         call()
 
 
-def test_a_cycle_the_car_cannot_follow():
-    t = np.arange(0.0, 20.0)
-    v = np.minimum(t * 6.0, 60.0)  # 6 m/s² for ten seconds
-    with pytest.raises(ValueError, match="cannot follow"):
-        emsbench.dp(emsbench.Cycle.from_arrays(t, v, name="rocket"), "toyota-prius-like")
+def test_a_car_falls_behind_a_trace_it_cannot_follow(cli, tmp_path):
+    # The Prius cannot give US06's hardest accelerations: as every command, the
+    # package drives the trace the car achieves (the same for every solver and
+    # strategy), warns, and every result carries the deficit.
+    run_cli(cli, "simulate", "--cycle", "us06", "--vehicle", "toyota-prius-fastsim", "--strategy", "aecms",
+            "--json", str(tmp_path / "m.json"), "--csv", str(tmp_path / "t.csv"))
+    expected = json.loads((tmp_path / "m.json").read_text())
+    with pytest.warns(UserWarning, match="trace missed on `us06`"):
+        run = emsbench.simulate("us06", "toyota-prius-fastsim", "aecms")
+    assert run.metrics["trace_miss"]["distance_deficit_km"] > 0.0
+    assert without_timings(run.metrics) == without_timings(expected)
+    assert_trajectory_equals_csv(run.trajectory, tmp_path / "t.csv")
+    with pytest.warns(UserWarning, match="trace missed"):
+        dp = emsbench.dp("us06", "toyota-prius-fastsim")
+    assert dp.metrics["trace_miss"] == run.metrics["trace_miss"]
+    assert dp.metrics["distance_km"] == run.metrics["distance_km"]
+    assert dp.fuel_corrected_g <= run.metrics["fuel_corrected_g"]
+    with pytest.warns(UserWarning, match="trace missed"):
+        env = HybridEmsEnv("us06", "toyota-prius-fastsim")
+    env.close()
+
+
+def test_a_car_that_cannot_move_raises():
+    # A 50 % climb from rest: no trace the car could achieve.
+    t = np.arange(0.0, 4.0)
+    v = np.array([0.0, 1.0, 2.0, 2.0])
+    wall = emsbench.Cycle.from_arrays(t, v, grade=np.full(4, 0.5), name="wall")
+    with pytest.raises(ValueError, match="cannot follow the cycle at step 0"):
+        emsbench.dp(wall, "toyota-prius-fastsim")
+    with pytest.raises(ValueError, match="cannot follow the cycle at step 0"):
+        emsbench.simulate(wall, "toyota-prius-fastsim")
 
 
 def test_settings_dict_and_file(tmp_path):

@@ -70,7 +70,50 @@ def has_thermal(path):
     return isinstance(t, dict) and "FuelConverterThermal" in t
 
 
-def allow_run(path, temp_k, cyc_name, t, v, row):
+def write_steps(path, d):
+    """A run's per-step powertrain history (FASTSim's `SimDrive.to_dict()`)."""
+    hev = d["veh"]["pt_type"]["HEV"]
+    fc_h = hev["fc"]["history"]
+    res_h = hev["res"]["history"]
+    em_h = hev["em"]["history"]
+    vs = d["veh"]["history"]
+    thrml = hev["fc"].get("thrml")
+    coeff = (
+        thrml["FuelConverterThermal"]["history"]["eff_coeff"]
+        if isinstance(thrml, dict) and "FuelConverterThermal" in thrml
+        else None
+    )
+    with path.open("w") as f:
+        w = csv.writer(f)
+        w.writerow(
+            [
+                "time_s", "soc", "tractive_w", "fc_prop_w", "fc_on", "em_mech_w",
+                "em_elec_w", "res_elec_w", "res_chem_w", "aux_w", "fuel_w", "eff_coeff",
+                "fc_aux_w", "speed_ach_mps",
+            ]
+        )
+        for k in range(len(res_h["soc"])):
+            w.writerow(
+                [
+                    vs["time_seconds"][k],
+                    res_h["soc"][k],
+                    vs["pwr_tractive_watts"][k],
+                    fc_h["pwr_prop_watts"][k],
+                    int(fc_h["fc_on"][k]),
+                    em_h["pwr_mech_prop_out_watts"][k],
+                    em_h["pwr_elec_prop_in_watts"][k],
+                    res_h["pwr_out_electrical_watts"][k],
+                    res_h["pwr_out_chemical_watts"][k],
+                    vs["pwr_aux_watts"][k],
+                    fc_h["pwr_fuel_watts"][k],
+                    coeff[k] if coeff else 1.0,
+                    fc_h["pwr_aux_watts"][k],
+                    vs["speed_ach_meters_per_second"][k],
+                ]
+            )
+
+
+def allow_run(path, temp_k, cyc_name, t, v, row, out_dir):
     """A run FASTSim refused under its default `trace_miss_opts = Error`, again
     with `Allow` (the car falls behind the trace, as emsbench's trace miss):
     fuel, SoC and the achieved distance, for fastsim-runs-allow.csv."""
@@ -102,6 +145,9 @@ def allow_run(path, temp_k, cyc_name, t, v, row):
         ),
         temp_end_k="",
     )
+    # Its per-step history: the peer test reads where FASTSim's own
+    # controller fell behind the trace.
+    write_steps(out_dir / f"steps-{row['vehicle']}-{cyc_name}-{row['start']}-allow.csv", d)
     print(out, flush=True)
     return out
 
@@ -127,7 +173,7 @@ def main():
                 except Exception as e:  # FASTSim refuses a trace it cannot follow
                     row.update(completed=0, message=str(e).splitlines()[0][:200])
                     rows.append(row)
-                    allowed.append(allow_run(path, temp_k, cyc_name, t, v, row))
+                    allowed.append(allow_run(path, temp_k, cyc_name, t, v, row, out_dir))
                     continue
                 d = sd.to_dict()
                 hev = d["veh"]["pt_type"]["HEV"]
@@ -146,42 +192,9 @@ def main():
                     ),
                     temp_end_k="",
                 )
-                em_h = hev["em"]["history"]
-                thrml = hev["fc"].get("thrml")
-                coeff = (
-                    thrml["FuelConverterThermal"]["history"]["eff_coeff"]
-                    if isinstance(thrml, dict) and "FuelConverterThermal" in thrml
-                    else None
-                )
                 # Every run's per-step powertrain history: the parity test
                 # measures from it what FASTSim left undelivered.
-                with (out_dir / f"steps-{car}-{cyc_name}-{start}.csv").open("w") as f:
-                    w = csv.writer(f)
-                    w.writerow(
-                        [
-                            "time_s", "soc", "tractive_w", "fc_prop_w", "fc_on", "em_mech_w",
-                            "em_elec_w", "res_elec_w", "res_chem_w", "aux_w", "fuel_w", "eff_coeff",
-                            "fc_aux_w",
-                        ]
-                    )
-                    for k in range(len(res_h["soc"])):
-                        w.writerow(
-                            [
-                                vs["time_seconds"][k],
-                                res_h["soc"][k],
-                                vs["pwr_tractive_watts"][k],
-                                fc_h["pwr_prop_watts"][k],
-                                int(fc_h["fc_on"][k]),
-                                em_h["pwr_mech_prop_out_watts"][k],
-                                em_h["pwr_elec_prop_in_watts"][k],
-                                res_h["pwr_out_electrical_watts"][k],
-                                res_h["pwr_out_chemical_watts"][k],
-                                vs["pwr_aux_watts"][k],
-                                fc_h["pwr_fuel_watts"][k],
-                                coeff[k] if coeff else 1.0,
-                                fc_h["pwr_aux_watts"][k],
-                            ]
-                        )
+                write_steps(out_dir / f"steps-{car}-{cyc_name}-{start}.csv", d)
                 thrml = hev["fc"].get("thrml")
                 if isinstance(thrml, dict) and "FuelConverterThermal" in thrml:
                     th = thrml["FuelConverterThermal"]["history"]

@@ -55,25 +55,10 @@ pub fn load_cycle(spec: &str) -> Result<DriveCycle> {
 /// every command shows it (`simulate` and `run` also put it in their results).
 pub fn follow_cycle(model: &Model, cycle: &DriveCycle) -> Result<DriveCycle> {
     let achieved = model.follow(cycle)?;
-    if let Some(line) = trace_miss_line(&achieved) {
+    if let Some(line) = achieved.trace_miss_line() {
         eprintln!("{line}");
     }
     Ok(achieved)
-}
-
-/// One line on a trace miss: the deficit, the steps and the first time missed.
-pub fn trace_miss_line(c: &DriveCycle) -> Option<String> {
-    c.trace_miss().map(|m| {
-        format!(
-            "trace missed on `{}`: {} steps from t = {:.0} s, {:.3} km short of {:.3} km (speed up to {:.1} km/h below the trace)",
-            c.name(),
-            m.steps_missed,
-            m.first_missed_time_s,
-            c.distance_deficit_m() / 1e3,
-            m.target_distance_m / 1e3,
-            m.max_speed_shortfall_mps * 3.6
-        )
-    })
 }
 
 /// `--settings FILE`, or the default strategy settings.

@@ -74,4 +74,21 @@ impl DriveCycle {
         self.trace_miss()
             .map_or(0.0, |m| m.target_distance_m - self.distance_m())
     }
+
+    /// One line on a trace miss (the deficit, the steps and the first time
+    /// missed), as every command and the Python package say it; `None` for a
+    /// cycle that was followed.
+    pub fn trace_miss_line(&self) -> Option<String> {
+        self.trace_miss().map(|m| {
+            format!(
+                "trace missed on `{}`: {} steps from t = {:.0} s, {:.3} km short of {:.3} km (speed up to {:.1} km/h below the trace)",
+                self.name(),
+                m.steps_missed,
+                m.first_missed_time_s,
+                self.distance_deficit_m() / 1e3,
+                m.target_distance_m / 1e3,
+                m.max_speed_shortfall_mps * 3.6
+            )
+        })
+    }
 }
