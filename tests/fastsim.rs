@@ -122,7 +122,7 @@ fn files_that_are_not_fastsim_hybrids_are_refused_with_the_path() {
 }
 
 use emsbench::model::Model;
-use emsbench::solver::{solve_dp, DpSettings, DpStatus, Problem};
+use emsbench::solver::{DpSettings, DpStatus};
 use emsbench::vehicle::fastsim::ImportKind;
 use emsbench::vehicle::{library, Vehicle, VehicleConfig};
 
@@ -209,7 +209,8 @@ fn fastsim_fuel() -> Vec<(String, String, f64, f64)> {
 }
 
 /// The DP's fuel energy [J] of a vehicle file on a cycle, charge-sustaining
-/// from `soc`.
+/// from `soc`, as `emsbench dp` solves it (over SoC × engine temperature for a
+/// car with an engine thermal model, from the file's start temperature).
 fn dp_fuel_energy_j(mut cfg: VehicleConfig, cycle_name: &str, soc: f64) -> f64 {
     cfg.battery.soc_init = soc;
     cfg.battery.soc_final = soc;
@@ -217,10 +218,16 @@ fn dp_fuel_energy_j(mut cfg: VehicleConfig, cycle_name: &str, soc: f64) -> f64 {
     let lhv = v.engine.lhv_j_per_g;
     let model = Model::new(v);
     let c = cycle::builtin(cycle_name).unwrap();
-    let p = Problem::build(&model, &c, 0.001).unwrap();
-    let sol = solve_dp(&p, &DpSettings::default(), &|_| {}).unwrap();
-    assert_eq!(sol.status, DpStatus::Optimal, "{cycle_name}");
-    sol.fuel_g * lhv
+    let (_, run) = emsbench::solver::dp_on_cycle(
+        &model,
+        &c,
+        &DpSettings::default(),
+        &|_| {},
+        std::time::Instant::now(),
+    )
+    .unwrap();
+    assert_eq!(run.solution.status, DpStatus::Optimal, "{cycle_name}");
+    run.solution.fuel_g * lhv
 }
 
 #[test]

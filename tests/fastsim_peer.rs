@@ -87,8 +87,10 @@ const FUEL_REL_TOL: f64 = 0.01;
 const SOC_TOL: f64 = 0.005;
 /// The bounds where a named model difference applies (FASTSim's undelivered
 /// demand, the battery's thermal model: see `undelivered_chemical_j` and the
-/// replay test): the measured worst rows are +1.09 % fuel (Sonata NEDC hot)
-/// and −0.0139 SoC (Sonata HWFET hot).
+/// replay test): the measured worst rows are +1.09 % fuel (Sonata NEDC hot:
+/// +0.84 % against FASTSim with the battery's temperature held, as
+/// `scripts/fastsim-peer/battery_thermal.py` measures) and −0.0139 SoC
+/// (Sonata HWFET hot).
 const NAMED_FUEL_REL_TOL: f64 = 0.015;
 /// SoC bound of those rows.
 const NAMED_SOC_TOL: f64 = 0.02;

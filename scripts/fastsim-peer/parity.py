@@ -76,7 +76,9 @@ def table(exe, rows, work):
             cmd += ["--engine-temp-start", str(HOT_K)]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode != 0:
-            print(f"| {car} | {cyc} | {start} | emsbench fails: {p.stderr.strip()[:80]} "
+            # The error line, not the notes before it.
+            err = next((l for l in p.stderr.splitlines() if l.startswith("error:")), p.stderr.strip())
+            print(f"| {car} | {cyc} | {start} | emsbench fails: {err[:300]} "
                   "| | | | | | | | |")
             continue
         m = json.loads(js.read_text())
