@@ -434,11 +434,26 @@ fn run(
     }
     let mut episode = Episode::new(model, cycle, opts)?;
     strategy.reset(episode.trip());
-    for k in 0..cycle.steps() {
-        let table: &CandidateTable = match &mut tables {
+    drive(&mut episode, &mut tables, strategy, cycle.steps())?;
+    Ok(episode.finish(strategy.name(), started))
+}
+
+/// Drives `episode` with `strategy` from its next step up to step `until`
+/// (exclusive, at most the cycle's steps): the one step loop of every
+/// simulation.
+fn drive<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>>(
+    episode: &mut Episode<M, C>,
+    tables: &mut Tables,
+    strategy: &mut dyn Strategy,
+    until: usize,
+) -> Result<(), SimError> {
+    let until = until.min(episode.cycle.steps());
+    while episode.k < until {
+        let k = episode.k;
+        let table: &CandidateTable = match tables {
             Tables::Prebuilt(t) => &t[k],
             Tables::Build(buf) => {
-                model.fill_step_table(cycle, k, buf)?;
+                episode.model.fill_step_table(&episode.cycle, k, buf)?;
                 buf
             }
         };
@@ -448,7 +463,7 @@ fn run(
             .ok_or_else(|| match strategy.failure() {
                 Some(reason) => SimError::StrategyFailed {
                     step: k,
-                    time_s: cycle.time_s()[k],
+                    time_s: episode.cycle.time_s()[k],
                     strategy: strategy.name().to_string(),
                     reason,
                 },
@@ -457,18 +472,38 @@ fn run(
         let s = strategy.equivalence_factor();
         let lambda = strategy.costate();
         let soc = episode.soc();
+        let time_s = episode.cycle.time_s()[k];
         episode
             .apply(table, i, s, lambda)
             .map_err(|limit| SimError::StrategyChoseInfeasible {
                 step: k,
-                time_s: cycle.time_s()[k],
+                time_s,
                 strategy: strategy.name().to_string(),
                 candidate: i,
                 soc,
                 reason: limit.to_string(),
             })?;
     }
-    Ok(episode.finish(strategy.name(), started))
+    Ok(())
+}
+
+/// Continues `episode` with `strategy` on tables built beforehand, from its
+/// next step up to step `until` (exclusive): a run resumed from a state (the
+/// state-constrained PMP shoots each arc from the state its predecessor left).
+/// The strategy is not reset.
+pub fn drive_tables<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>>(
+    episode: &mut Episode<M, C>,
+    tables: &[CandidateTable],
+    strategy: &mut dyn Strategy,
+    until: usize,
+) -> Result<(), SimError> {
+    if let Some(reason) = strategy.refuses(&episode.model) {
+        return Err(SimError::Unsupported {
+            strategy: strategy.name().to_string(),
+            reason,
+        });
+    }
+    drive(episode, &mut Tables::Prebuilt(tables), strategy, until)
 }
 
 /// A simulation in progress, one step at a time: the state a strategy's
@@ -563,6 +598,29 @@ impl<M: Deref<Target = Model>, C: Deref<Target = DriveCycle>> Episode<M, C> {
             starts: Vec::with_capacity(n),
             thermal,
         })
+    }
+
+    /// The same state on another model (of the same vehicle: the
+    /// state-constrained PMP drives one with the SoC window relaxed).
+    pub fn rebind<M2: Deref<Target = Model>>(self, model: M2) -> Episode<M2, C> {
+        Episode {
+            model,
+            cycle: self.cycle,
+            trip: self.trip,
+            k: self.k,
+            soc: self.soc,
+            engine_on: self.engine_on,
+            on_for_s: self.on_for_s,
+            distance_m: self.distance_m,
+            s_sum: self.s_sum,
+            s_count: self.s_count,
+            depleted_at: self.depleted_at,
+            samples: self.samples,
+            points: self.points,
+            battery: self.battery,
+            starts: self.starts,
+            thermal: self.thermal,
+        }
     }
 
     /// The trip information given to the strategy.

@@ -88,6 +88,32 @@ pub fn exec(a: &Args) -> Result<()> {
         sol.switch_step
             .map_or(String::new(), |k| format!(" (paths spliced at step {k})"))
     );
+    if !sol.arcs.is_empty() {
+        println!(
+            "arcs             {} (the battery meets its SoC window: a co-state per arc)",
+            sol.arcs.len()
+        );
+        for arc in &sol.arcs {
+            println!(
+                "  steps {:>6} … {:<6} s0 {:.5}  ends {}",
+                arc.start_step,
+                arc.end_step,
+                arc.s0,
+                match arc.ends_at {
+                    Some(l) => format!(
+                        "on the {} limit (SoC {:.4}){}",
+                        match l {
+                            solver::pmp::Limit::Lower => "lower",
+                            solver::pmp::Limit::Upper => "upper",
+                        },
+                        arc.soc_end,
+                        if arc.boundary { ", held on it" } else { "" }
+                    ),
+                    None => format!("at the target (SoC {:.4})", arc.soc_end),
+                }
+            );
+        }
+    }
     println!(
         "fuel             {:.2} g  ({:.3} L/100 km), corrected {:.2} g",
         m.fuel_g, m.fuel_l_per_100km, m.fuel_corrected_g

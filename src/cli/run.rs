@@ -26,12 +26,14 @@ use emsbench::vehicle::library;
 /// On a charge-sustaining hybrid ecms-blended and ecms-cdcs are the same
 /// controller: it runs once, as ecms-cdcs. A case that fails is a row with
 /// its status and message, the others go on, and the exit status is 2 (a
-/// PMP result that ends target_missed or state_constrained, and a cycle the
-/// car cannot follow — status cannot_follow, with the step and the
+/// PMP result that ends target_missed or state_constrained, and a car that
+/// cannot move on a cycle — status cannot_follow, with the step and the
 /// shortfall — are said, as notes and in the report, but do not fail the
-/// run). Ctrl-C
-/// stops starting new cases, writes the finished ones and the report, and exits
-/// with 130 (a second Ctrl-C quits at once).
+/// run). Where the car cannot meet a cycle's trace it falls behind, as
+/// FASTSim does: every strategy and the DP drive that one achieved trace and
+/// the rows say the distance deficit. Ctrl-C stops starting new cases, writes
+/// the finished ones and the report, and exits with 130 (a second Ctrl-C
+/// quits at once).
 #[derive(clap::Args)]
 pub struct Args {
     /// Output directory (default results/<run-id>); must not hold a run already.

@@ -21,8 +21,9 @@ pub struct Args {
     cycle: String,
     /// Strategy: rule-cdcs, ecms-blended, ecms-cdcs, ecms-const (needs --s), aecms,
     /// ecms-battery (blended ECMS pricing battery loss: [ecms]
-    /// battery_loss_g_per_kj), or pmp (the Pontryagin solution found by
-    /// shooting, run as a trajectory).
+    /// battery_loss_g_per_kj), fastsim-rgwdb (FASTSim 3's own controller, on a
+    /// vehicle imported with `--kind fastsim`), or pmp (the Pontryagin solution
+    /// found by shooting, run as a trajectory).
     #[arg(long, default_value = "rule-cdcs")]
     strategy: String,
     /// Equivalence factor of `ecms-const`.

@@ -257,7 +257,8 @@ pub struct PmpReport {
     /// The returned run's metrics.
     #[serde(flatten)]
     pub metrics: crate::sim::Metrics,
-    /// `optimal`, `inactive`, `unreachable`, `iteration_limit`, `target_missed`.
+    /// `optimal`, `inactive`, `unreachable`, `iteration_limit`, `target_missed`,
+    /// `state_constrained`.
     pub status: &'static str,
     /// The SoC co-state at the start \[g per unit SoC\].
     pub lambda0: f64,
@@ -279,6 +280,9 @@ pub struct PmpReport {
     pub solve_s: f64,
     /// Every simulation, in order.
     pub shooting: Vec<ShootingRun>,
+    /// The arcs of the state-constrained shooting (start and end step, `s0`,
+    /// the limit each ends on), empty where one co-state holds.
+    pub arcs: Vec<super::pmp::PmpArc>,
 }
 
 impl PmpReport {
@@ -301,6 +305,7 @@ impl PmpReport {
                 .iter()
                 .map(|&(s0, soc_final)| ShootingRun { s0, soc_final })
                 .collect(),
+            arcs: sol.arcs.clone(),
         }
     }
 }

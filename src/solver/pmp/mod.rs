@@ -65,14 +65,25 @@
 //! limits; a path that rides a limit is `state_constrained`, a run that ends
 //! further above the target `target_missed` with the residual, one whose budget
 //! ran out `iteration_limit`. A trial that runs out of battery at the lower limit
-//! is the bracket's lower side.
+//! is the bracket's lower side. A `state_constrained` or `target_missed` result
+//! goes on to the state-constrained shooting, a co-state per arc between the
+//! contacts with the window ([`arcs`]), which may end `optimal`.
+//!
+//! **Splice order.** The ends of a jump tie in the Hamiltonian; only the SoC
+//! window tells apart the order of their phases. Where the upper end's phases
+//! first leave the window's interior, the lower end's first are tried too
+//! (`Splice::lo_first`), and the order that stays further inside is kept.
+
+mod arcs;
 
 use std::time::Instant;
+
+pub use arcs::{Limit, PmpArc};
 
 use crate::cycle::DriveCycle;
 use crate::error::SimError;
 use crate::model::{CandidateTable, Model};
-use crate::sim::{simulate_tables, SimOptions, SimResult, StepContext, Strategy, TripInfo};
+use crate::sim::{Episode, SimOptions, SimResult, StepContext, Strategy, TripInfo};
 use crate::strategy::{min_equivalent_fuel, Restriction};
 use crate::vehicle::current_a;
 
@@ -213,6 +224,9 @@ pub struct PmpSolution {
     pub run: SimResult,
     /// Wall time of the shooting \[s\].
     pub solve_s: f64,
+    /// The arcs of the state-constrained shooting, in order (empty where the
+    /// path stays off the SoC window's limits and one co-state holds).
+    pub arcs: Vec<PmpArc>,
 }
 
 /// The Hamiltonian-minimising policy for a given `s0`.
@@ -232,20 +246,22 @@ pub struct PmpPolicy {
 }
 
 /// The splice of two paths at the critical `s0`: `hi[k]` for `k < at`, `lo[k]`
-/// from `at` on, and at step `edit.0` candidate `edit.1` when set.
+/// from `at` on (`lo_first`: the other way round), and at step `edit.0`
+/// candidate `edit.1` when set.
 #[derive(Debug, Clone)]
 struct Splice {
     hi: Vec<usize>,
     lo: Vec<usize>,
     at: usize,
     edit: Option<(usize, usize)>,
+    lo_first: bool,
 }
 
 impl Splice {
     fn index(&self, k: usize) -> Option<usize> {
         match self.edit {
             Some((step, i)) if step == k => Some(i),
-            _ if k < self.at => self.hi.get(k).copied(),
+            _ if (k < self.at) != self.lo_first => self.hi.get(k).copied(),
             _ => self.lo.get(k).copied(),
         }
     }
@@ -319,7 +335,7 @@ impl Strategy for PmpPolicy {
         let s0 = self.s0;
         let lambda_dyn = *self
             .lambda
-            .get_or_insert_with(|| 0.0 - s0 * lambda_per_s(ctx.model, ctx.trip.soc_init));
+            .get_or_insert_with(|| 0.0 - s0 * lambda_per_s(ctx.model, ctx.soc));
         let (s, lambda) = if self.dynamic {
             ((0.0 - lambda_dyn) / per_s, lambda_dyn)
         } else {
@@ -431,7 +447,9 @@ impl EngineStateTable {
     }
 }
 
-/// Finds `s0` (and `λ0`) so that the Hamiltonian policy ends at the SoC target.
+/// Finds `s0` (and `λ0`) so that the Hamiltonian policy ends at the SoC target;
+/// where that path rides a SoC limit, the state-constrained shooting ([`arcs`]):
+/// a co-state per arc between the contacts.
 pub fn shoot(
     model: &Model,
     cycle: &DriveCycle,
@@ -440,199 +458,306 @@ pub fn shoot(
     opts: &SimOptions,
 ) -> Result<PmpSolution, SimError> {
     let started = Instant::now();
+    let shooter = Shooter::new(model, cycle, tables, settings, started);
+    let start = Episode::new(model, cycle, opts)?;
     let target = model.vehicle.config.battery.soc_final;
-    let tol = settings.tolerance(&model.vehicle.battery);
-    let mut history = Vec::new();
-    let engine_table = settings
-        .engine_costate
-        .then(|| EngineStateTable::new(model, cycle, tables));
-    let policy = |s0: f64| {
-        let p = PmpPolicy::new(s0, settings.dynamic_costate).with_battery(settings.battery);
-        match &engine_table {
+    let first = shooter.segment(&start, cycle.steps(), target, Vec::new())?;
+    // A path that rides a limit, or a jump of `SoC_N(s0)` no splice resolves
+    // (its lower end ran out of battery): the state-constrained shooting.
+    if !matches!(
+        first.status,
+        PmpStatus::StateConstrained { .. } | PmpStatus::TargetMissed { .. }
+    ) {
+        return Ok(first);
+    }
+    let relaxed_model = arcs::relaxed(model);
+    let relaxed = Shooter::new(&relaxed_model, cycle, tables, settings, started);
+    let real = Shooter { ..shooter };
+    arcs::shoot_arcs(&real, &relaxed, start.rebind(&relaxed_model), target, first)
+}
+
+/// What every shooting of one problem shares: the model, its tables, the
+/// settings and the engine-state table.
+pub(crate) struct Shooter<'a> {
+    model: &'a Model,
+    tables: &'a [CandidateTable],
+    settings: &'a PmpSettings,
+    engine_table: Option<EngineStateTable>,
+    tol: f64,
+    started: Instant,
+}
+
+/// A simulation in progress of the shooting's problem.
+pub(crate) type State<'a> = Episode<&'a Model, &'a DriveCycle>;
+
+impl<'a> Shooter<'a> {
+    fn new(
+        model: &'a Model,
+        cycle: &'a DriveCycle,
+        tables: &'a [CandidateTable],
+        settings: &'a PmpSettings,
+        started: Instant,
+    ) -> Self {
+        Shooter {
+            model,
+            tables,
+            settings,
+            engine_table: settings
+                .engine_costate
+                .then(|| EngineStateTable::new(model, cycle, tables)),
+            tol: settings.tolerance(&model.vehicle.battery),
+            started,
+        }
+    }
+
+    /// The policy of factor `s0`.
+    fn policy(&self, s0: f64) -> PmpPolicy {
+        let p =
+            PmpPolicy::new(s0, self.settings.dynamic_costate).with_battery(self.settings.battery);
+        match &self.engine_table {
             Some(table) => p.with_engine_state(table),
             None => p,
         }
-    };
-    let run_policy = |mut policy: PmpPolicy,
-                      history: &mut Vec<(f64, f64)>|
-     -> Result<(f64, SimResult), SimError> {
-        let s0 = policy.s0;
-        let r = simulate_tables(model, cycle, tables, &mut policy, opts, started)?;
-        let soc_n = r.metrics.soc_final;
-        history.push((s0, soc_n));
-        Ok((soc_n - target, r))
-    };
-    let soc_min = model.vehicle.config.battery.soc_min;
-    // Whether even the least-discharging control of `step` takes SoC below the
-    // window from `soc`: the path ran out of battery (where a step must
-    // discharge, that happens above the limit by its own SoC change).
-    let at_floor = |step: usize, soc: f64| {
-        let t = &tables[step];
-        (0..t.len())
-            .min_by(|&a, &b| t.power_w[a].total_cmp(&t.power_w[b]))
-            .is_some_and(|i| {
-                matches!(
-                    model.vehicle.battery.step(soc, t.power_w[i], t.dt_s()),
-                    Err(crate::vehicle::BatteryLimit::BelowSocMin(_))
-                )
-            })
-    };
-    // A trial whose path runs out of battery at the lower limit (no control is
-    // feasible there) ends below the target: it is the lower side of the
-    // bracket, without a run to splice.
-    let run = |s0: f64, history: &mut Vec<(f64, f64)>| -> Result<Trial, SimError> {
-        match run_policy(policy(s0), history) {
-            Ok((f, r)) => Ok((f, Some(r))),
-            Err(SimError::BatteryInfeasible { soc, step, .. })
-                if soc <= soc_min + SOC_LIMIT_MARGIN || at_floor(step, soc) =>
-            {
-                history.push((s0, soc));
-                Ok((soc - target, None))
+    }
+
+    /// `policy` driven from `start` to step `to`, finished: the run's last
+    /// sample is the state at `to`.
+    fn simulate(
+        &self,
+        start: &State<'a>,
+        to: usize,
+        policy: &mut PmpPolicy,
+    ) -> Result<SimResult, SimError> {
+        let mut e = start.clone();
+        policy.reset(e.trip());
+        crate::sim::drive_tables(&mut e, self.tables, policy, to)?;
+        Ok(e.finish("pmp", self.started))
+    }
+
+    /// `policy` driven from `start` to step `to`, not finished (the start of
+    /// the next arc).
+    fn advance(
+        &self,
+        start: &State<'a>,
+        to: usize,
+        policy: &mut PmpPolicy,
+    ) -> Result<State<'a>, SimError> {
+        let mut e = start.clone();
+        policy.reset(e.trip());
+        crate::sim::drive_tables(&mut e, self.tables, policy, to)?;
+        Ok(e)
+    }
+
+    /// The shooting from the state `start` (the problem's start, or an arc's)
+    /// to step `to` with SoC target `target` there: `s0` so that the
+    /// Hamiltonian policy ends within the tolerance above the target (see the
+    /// module documentation); `history` continues the caller's.
+    fn segment(
+        &self,
+        start: &State<'a>,
+        to: usize,
+        target: f64,
+        mut history: Vec<(f64, f64)>,
+    ) -> Result<PmpSolution, SimError> {
+        let (model, tables, settings, tol) = (self.model, self.tables, self.settings, self.tol);
+        let from = start.step();
+        let soc_start = start.soc();
+        let run_policy = |mut policy: PmpPolicy,
+                          history: &mut Vec<(f64, f64)>|
+         -> Result<(f64, SimResult), SimError> {
+            let s0 = policy.s0;
+            let r = self.simulate(start, to, &mut policy)?;
+            let soc_n = r.metrics.soc_final;
+            history.push((s0, soc_n));
+            Ok((soc_n - target, r))
+        };
+        let policy = |s0: f64| self.policy(s0);
+        let soc_min = model.vehicle.config.battery.soc_min;
+        // Whether even the least-discharging control of `step` takes SoC below the
+        // window from `soc`: the path ran out of battery (where a step must
+        // discharge, that happens above the limit by its own SoC change).
+        let at_floor = |step: usize, soc: f64| {
+            let t = &tables[step];
+            (0..t.len())
+                .min_by(|&a, &b| t.power_w[a].total_cmp(&t.power_w[b]))
+                .is_some_and(|i| {
+                    matches!(
+                        model.vehicle.battery.step(soc, t.power_w[i], t.dt_s()),
+                        Err(crate::vehicle::BatteryLimit::BelowSocMin(_))
+                    )
+                })
+        };
+        // A trial whose path runs out of battery at the lower limit (no control is
+        // feasible there) ends below the target: it is the lower side of the
+        // bracket, without a run to splice.
+        let run = |s0: f64, history: &mut Vec<(f64, f64)>| -> Result<Trial, SimError> {
+            match run_policy(policy(s0), history) {
+                Ok((f, r)) => Ok((f, Some(r))),
+                Err(SimError::BatteryInfeasible { soc, step, .. })
+                    if soc <= soc_min + SOC_LIMIT_MARGIN || at_floor(step, soc) =>
+                {
+                    history.push((s0, soc));
+                    Ok((soc - target, None))
+                }
+                Err(e) => Err(e),
             }
-            Err(e) => Err(e),
-        }
-    };
-    let finish = |status, s0: f64, r: SimResult, history: Vec<(f64, f64)>, switch_step| {
-        let lambda0 = 0.0 - s0 * lambda_per_s(model, model.vehicle.config.battery.soc_init);
-        // Riding a SoC limit, the co-state of the state-constrained problem
-        // jumps: a constant (or freely integrated) one is not its optimum.
-        let at_limit = steps_at_limit(model, &r);
-        let status = match status {
-            PmpStatus::Optimal | PmpStatus::Inactive if at_limit > 0 => {
-                PmpStatus::StateConstrained { steps: at_limit }
+        };
+        let finish = |status, s0: f64, r: SimResult, history: Vec<(f64, f64)>, switch_step| {
+            let lambda0 = 0.0 - s0 * lambda_per_s(model, soc_start);
+            // Riding a SoC limit, the co-state of the state-constrained problem
+            // jumps: a constant (or freely integrated) one is not its optimum.
+            let at_limit = steps_at_limit(model, &r, from);
+            let status = match status {
+                PmpStatus::Optimal | PmpStatus::Inactive if at_limit > 0 => {
+                    PmpStatus::StateConstrained { steps: at_limit }
+                }
+                other => other,
+            };
+            PmpSolution {
+                status,
+                s0,
+                lambda0,
+                iterations: history.len(),
+                switch_step,
+                soc_residual: r.metrics.soc_final - target,
+                soc_tolerance: tol,
+                history,
+                run: r,
+                solve_s: self.started.elapsed().as_secs_f64(),
+                arcs: Vec::new(),
             }
+        };
+
+        let (f0, r0) = run(0.0, &mut history)?;
+        let r0 = match r0 {
+            Some(r) if f0 >= 0.0 => return Ok(finish(PmpStatus::Inactive, 0.0, r, history, None)),
             other => other,
         };
-        PmpSolution {
-            status,
-            s0,
-            lambda0,
-            iterations: history.len(),
-            switch_step,
-            soc_residual: r.metrics.soc_final - target,
-            soc_tolerance: tol,
-            history,
-            run: r,
-            solve_s: started.elapsed().as_secs_f64(),
-        }
-    };
-
-    let (f0, r0) = run(0.0, &mut history)?;
-    let r0 = match r0 {
-        Some(r) if f0 >= 0.0 => return Ok(finish(PmpStatus::Inactive, 0.0, r, history, None)),
-        other => other,
-    };
-    // Bracket: f(lo) < 0 ≤ f(hi).
-    let (mut lo, mut f_lo, mut r_lo) = (0.0, f0, r0);
-    let mut hi = 1.0;
-    let (mut f_hi, mut r_hi) = run(hi, &mut history)?;
-    let mut r_hi = loop {
-        match r_hi {
-            Some(r) if f_hi >= 0.0 => break r,
-            _ => {}
-        }
-        if hi >= settings.s_max {
-            return match r_hi {
-                Some(r) => {
-                    let soc_final = r.metrics.soc_final;
-                    Ok(finish(
-                        PmpStatus::Unreachable { soc_final },
-                        hi,
-                        r,
-                        history,
-                        None,
-                    ))
-                }
-                // Every trial ran out of battery: the car cannot follow the cycle
-                // at any equivalence factor; the last trial says where.
-                None => run_policy(policy(hi), &mut history).map(|(_, r)| {
-                    let soc_final = r.metrics.soc_final;
-                    finish(PmpStatus::Unreachable { soc_final }, hi, r, history, None)
-                }),
-            };
-        }
-        (lo, f_lo, r_lo) = (hi, f_hi, r_hi);
-        hi = (2.0 * hi).min(settings.s_max);
-        (f_hi, r_hi) = run(hi, &mut history)?;
-    };
-    // Illinois regula falsi on the bracket; `w_lo`, `w_hi` are the (halved) weights.
-    let (mut w_lo, mut w_hi) = (f_lo, f_hi);
-    let mut side = 0i8;
-    loop {
-        if f_hi <= tol {
-            return Ok(finish(PmpStatus::Optimal, hi, r_hi, history, None));
-        }
-        if hi - lo <= BRACKET_RTOL * hi {
-            break;
-        }
-        if history.len() >= settings.max_iterations {
-            return Ok(finish(PmpStatus::IterationLimit, hi, r_hi, history, None));
-        }
-        let mut c = (lo * w_hi - hi * w_lo) / (w_hi - w_lo);
-        let width = hi - lo;
-        if !(c > lo + 0.01 * width && c < hi - 0.01 * width) {
-            c = 0.5 * (lo + hi);
-        }
-        match run(c, &mut history)? {
-            (fc, Some(rc)) if fc >= 0.0 => {
-                (hi, f_hi, w_hi, r_hi) = (c, fc, fc, rc);
-                if side == 1 {
-                    w_lo *= 0.5;
-                }
-                side = 1;
+        // Bracket: f(lo) < 0 ≤ f(hi).
+        let (mut lo, mut f_lo, mut r_lo) = (0.0, f0, r0);
+        let mut hi = 1.0;
+        let (mut f_hi, mut r_hi) = run(hi, &mut history)?;
+        let mut r_hi = loop {
+            match r_hi {
+                Some(r) if f_hi >= 0.0 => break r,
+                _ => {}
             }
-            (fc, rc) => {
-                (lo, w_lo, r_lo) = (c, fc, rc);
-                if side == -1 {
-                    w_hi *= 0.5;
+            if hi >= settings.s_max {
+                return match r_hi {
+                    Some(r) => {
+                        let soc_final = r.metrics.soc_final;
+                        Ok(finish(
+                            PmpStatus::Unreachable { soc_final },
+                            hi,
+                            r,
+                            history,
+                            None,
+                        ))
+                    }
+                    // Every trial ran out of battery: the car cannot follow the cycle
+                    // at any equivalence factor; the last trial says where.
+                    None => run_policy(policy(hi), &mut history).map(|(_, r)| {
+                        let soc_final = r.metrics.soc_final;
+                        finish(PmpStatus::Unreachable { soc_final }, hi, r, history, None)
+                    }),
+                };
+            }
+            (lo, f_lo, r_lo) = (hi, f_hi, r_hi);
+            hi = (2.0 * hi).min(settings.s_max);
+            (f_hi, r_hi) = run(hi, &mut history)?;
+        };
+        // Illinois regula falsi on the bracket; `w_lo`, `w_hi` are the (halved) weights.
+        let (mut w_lo, mut w_hi) = (f_lo, f_hi);
+        let mut side = 0i8;
+        loop {
+            if f_hi <= tol {
+                return Ok(finish(PmpStatus::Optimal, hi, r_hi, history, None));
+            }
+            if hi - lo <= BRACKET_RTOL * hi {
+                break;
+            }
+            if history.len() >= settings.max_iterations {
+                return Ok(finish(PmpStatus::IterationLimit, hi, r_hi, history, None));
+            }
+            let mut c = (lo * w_hi - hi * w_lo) / (w_hi - w_lo);
+            let width = hi - lo;
+            if !(c > lo + 0.01 * width && c < hi - 0.01 * width) {
+                c = 0.5 * (lo + hi);
+            }
+            match run(c, &mut history)? {
+                (fc, Some(rc)) if fc >= 0.0 => {
+                    (hi, f_hi, w_hi, r_hi) = (c, fc, fc, rc);
+                    if side == 1 {
+                        w_lo *= 0.5;
+                    }
+                    side = 1;
                 }
-                side = -1;
+                (fc, rc) => {
+                    (lo, w_lo, r_lo) = (c, fc, rc);
+                    if side == -1 {
+                        w_hi *= 0.5;
+                    }
+                    side = -1;
+                }
             }
         }
-    }
-    let (residual, r, at) = match &r_lo {
-        Some(r_lo) => splice(model, tables, tol, r_lo, (f_hi, r_hi), |p| {
-            run_policy(policy(hi).with_splice(p), &mut history)
-        })?,
-        // The lower end ran out of battery: no path to splice; trim the upper
-        // end's surplus alone.
-        None => {
-            let (f, r) = trim(model, tables, tol, f_hi, r_hi, &mut |p| {
+        let (residual, r, at) = match &r_lo {
+            Some(r_lo) => splice(model, tables, tol, from, r_lo, (f_hi, r_hi), |p| {
                 run_policy(policy(hi).with_splice(p), &mut history)
-            })?;
-            (f, r, None)
-        }
-    };
-    // The splice stands on two paths that tie in the Hamiltonian; a lower end
-    // that rides the SoC limit (or runs out of battery there) does not tie, its
-    // SoC_N is held up by the state constraint, and the splice proves nothing.
-    let lo_at_limit = r_lo.as_ref().map_or(1, |r| steps_at_limit(model, r));
-    let status = if residual > tol {
-        PmpStatus::TargetMissed { residual }
-    } else if at.is_some() && lo_at_limit > 0 {
-        PmpStatus::StateConstrained { steps: lo_at_limit }
-    } else {
-        PmpStatus::Optimal
-    };
-    Ok(finish(status, hi, r, history, at))
+            })?,
+            // The lower end ran out of battery: no path to splice; trim the upper
+            // end's surplus alone.
+            None => {
+                let (f, r) = trim(model, tables, tol, from, f_hi, r_hi, &mut |p| {
+                    run_policy(policy(hi).with_splice(p), &mut history)
+                })?;
+                (f, r, None)
+            }
+        };
+        // The splice stands on two paths that tie in the Hamiltonian; a lower end
+        // that rides the SoC limit (or runs out of battery there) does not tie, its
+        // SoC_N is held up by the state constraint, and the splice proves nothing.
+        let lo_at_limit = r_lo.as_ref().map_or(1, |r| steps_at_limit(model, r, from));
+        let status = if residual > tol {
+            PmpStatus::TargetMissed { residual }
+        } else if at.is_some() && lo_at_limit > 0 {
+            PmpStatus::StateConstrained { steps: lo_at_limit }
+        } else {
+            PmpStatus::Optimal
+        };
+        Ok(finish(status, hi, r, history, at))
+    }
 }
 
 /// A trial of the shooting: `SoC_N − target` and the run, `None` when the path
 /// ran out of battery at the lower limit.
 type Trial = (f64, Option<SimResult>);
 
-/// Steps of the run, but the first and the last sample, whose SoC lies within
-/// [`SOC_LIMIT_MARGIN`] of the battery's window limits.
-fn steps_at_limit(model: &Model, r: &SimResult) -> usize {
+/// Steps of the run from step `from` on, but its first and last sample, whose
+/// SoC lies within [`SOC_LIMIT_MARGIN`] of the battery's window limits.
+fn steps_at_limit(model: &Model, r: &SimResult, from: usize) -> usize {
     let b = &model.vehicle.config.battery;
     let samples = &r.trajectory.samples;
     let inner = samples
-        .get(1..samples.len().saturating_sub(1))
+        .get(from + 1..samples.len().saturating_sub(1))
         .unwrap_or(&[]);
     inner
         .iter()
         .filter(|s| s.soc <= b.soc_min + SOC_LIMIT_MARGIN || s.soc >= b.soc_max - SOC_LIMIT_MARGIN)
         .count()
+}
+
+/// How far the run's SoC from step `from` on goes into the margins of the
+/// window or beyond it (summed over samples, in SoC): 0 for a path inside.
+fn excursion(model: &Model, r: &SimResult, from: usize) -> f64 {
+    let b = &model.vehicle.config.battery;
+    let (lo, hi) = (b.soc_min + SOC_LIMIT_MARGIN, b.soc_max - SOC_LIMIT_MARGIN);
+    r.trajectory
+        .samples
+        .iter()
+        .skip(from + 1)
+        .map(|s| (lo - s.soc).max(0.0) + (s.soc - hi).max(0.0))
+        .sum()
 }
 
 /// Resolves a jump of `SoC_N(s0)` by splicing the paths of the bracket's ends
@@ -645,6 +770,7 @@ fn splice(
     model: &Model,
     tables: &[CandidateTable],
     tol: f64,
+    from: usize,
     run_lo: &SimResult,
     hi: (f64, SimResult),
     mut run: impl FnMut(Splice) -> Result<(f64, SimResult), SimError>,
@@ -657,36 +783,60 @@ fn splice(
     ) else {
         return Ok((hi.0, hi.1, None));
     };
-    let spliced = |at: usize, edit: Option<(usize, usize)>| Splice {
-        hi: p_hi.clone(),
-        lo: p_lo.clone(),
-        at,
-        edit,
-    };
-    // Splicing at `first` is `lo`'s path (below the target), at `last + 1` `hi`'s:
-    // bisect for adjacent splices on either side of the target.
-    // `SoC_N` need not be monotone in the splice step (the two paths may differ
-    // in both directions), so the bisection keeps the best run that meets the
-    // target apart from the bracket's upper end.
-    let (mut k_lo, mut k_hi) = (first, last + 1);
-    let (mut f_best, mut r_best, mut at_best) = (hi.0, hi.1, None);
-    while k_hi - k_lo > 1 {
-        let k = k_lo + (k_hi - k_lo) / 2;
-        let (fk, rk) = run(spliced(k, None))?;
-        if fk >= 0.0 {
-            if fk < f_best {
-                (f_best, r_best, at_best) = (fk, rk, Some(k));
-            }
-            k_hi = k;
+    // Splicing at `first` is `lo`'s path (below the target), at `last + 1`
+    // `hi`'s (`lo_first`: the other way round): bisect for adjacent splices on
+    // either side of the target. `SoC_N` need not be monotone in the splice
+    // step (the two paths may differ in both directions), so the bisection
+    // keeps the best run that meets the target apart from the bracket's upper
+    // end.
+    let mut search = |lo_first: bool| -> Result<(f64, Option<SimResult>, Option<usize>), SimError> {
+        let (mut k_below, mut k_above) = if lo_first {
+            (last + 1, first)
         } else {
-            k_lo = k;
+            (first, last + 1)
+        };
+        let (mut f_best, mut r_best, mut at_best) = (f64::INFINITY, None, None);
+        while k_below.abs_diff(k_above) > 1 {
+            let k = k_below.min(k_above) + k_below.abs_diff(k_above) / 2;
+            let (fk, rk) = run(Splice {
+                hi: p_hi.clone(),
+                lo: p_lo.clone(),
+                at: k,
+                edit: None,
+                lo_first,
+            })?;
+            if fk >= 0.0 {
+                if fk < f_best {
+                    (f_best, r_best, at_best) = (fk, Some(rk), Some(k));
+                }
+                k_above = k;
+            } else {
+                k_below = k;
+            }
+        }
+        Ok((f_best, r_best, at_best))
+    };
+    let (mut f_best, mut r_best, mut at_best) = (hi.0, hi.1, None);
+    let (f, r, at) = search(false)?;
+    if let Some(r) = r.filter(|_| f < f_best) {
+        (f_best, r_best, at_best) = (f, r, at);
+    }
+    // Where the spliced path leaves the SoC window's interior, the other
+    // order (the lower end's phases first) may stay inside: the ends tie in
+    // the Hamiltonian, only the window tells the orders apart.
+    if excursion(model, &r_best, from) > 0.0 {
+        let (f, r, at) = search(true)?;
+        if let Some(r) =
+            r.filter(|r| (excursion(model, r, from), f) < (excursion(model, &r_best, from), f_best))
+        {
+            (f_best, r_best, at_best) = (f, r, at);
         }
     }
     if f_best <= tol {
         return Ok((f_best, r_best, at_best));
     }
     let base_at = at_best.unwrap_or(last + 1);
-    let (f_trim, r_trim) = trim(model, tables, tol, f_best, r_best, &mut run)?;
+    let (f_trim, r_trim) = trim(model, tables, tol, from, f_best, r_best, &mut run)?;
     let at = if f_trim < f_best {
         Some(base_at)
     } else {
@@ -703,10 +853,12 @@ fn splice(
 /// elsewhere a smaller torque split in an engine-on phase. Each trim replays the
 /// run's own path (where a spliced candidate was not feasible, the Hamiltonian
 /// chose) changed at the one step; up to [`TRIM_ROUNDS`] trims build on each other.
+/// Steps before `from` (an earlier arc's) stay as they are.
 fn trim(
     model: &Model,
     tables: &[CandidateTable],
     tol: f64,
+    from: usize,
     mut f: f64,
     mut r: SimResult,
     run: &mut impl FnMut(Splice) -> Result<(f64, SimResult), SimError>,
@@ -725,7 +877,8 @@ fn trim(
         let first_free = (0..n)
             .rev()
             .find(|&k| samples[k + 1].soc - f <= soc_min + SOC_LIMIT_MARGIN)
-            .map_or(0, |k| k + 1);
+            .map_or(0, |k| k + 1)
+            .max(from);
         // (fuel change, predicted SoC_N − target, step, candidate)
         let mut options: Vec<(f64, f64, usize, usize)> = Vec::new();
         for (k, t) in tables.iter().enumerate().take(n).skip(first_free) {
@@ -771,6 +924,7 @@ fn trim(
                 lo: path.clone(),
                 at: 0,
                 edit: Some((k, i)),
+                lo_first: false,
             })?;
             if (0.0..f).contains(&fe) {
                 improved = Some((fe, re));
