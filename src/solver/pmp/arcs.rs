@@ -51,7 +51,9 @@ const MAX_DEPTH: usize = 32;
 /// converged to about 1e-6; the grid of candidates blurs them more).
 const JUMP_RTOL: f64 = 1e-3;
 
-/// Most arcs of a solution: beyond, the result says `state_constrained`.
+/// Most arcs accepted before a part is cut again (the parts still pending
+/// may add up to [`MAX_DEPTH`] more): beyond, the rest is shot as boundary
+/// arcs and the result says `state_constrained`.
 const MAX_ARCS: usize = 64;
 
 /// A limit of the SoC window.
@@ -121,17 +123,28 @@ fn violation(model: &Model, r: &SimResult, from: usize, to: usize) -> Option<(us
 }
 
 /// Whether the co-state jumps with the constraint multiplier's sign where
-/// `before` ends on a limit and `after` starts: at a lower contact charge
-/// before it is worth at least as much as after (`s` does not rise: were it
-/// cheaper before, discharging less before and more after would save fuel
-/// and keep the SoC above the limit), at an upper contact at most as much.
-/// Within [`JUMP_RTOL`] of equal counts as no jump.
-fn jump_has_its_sign(before: &PmpArc, after: &PmpArc) -> bool {
-    let tol = JUMP_RTOL * before.s0.abs().max(after.s0.abs());
-    match before.ends_at {
-        Some(Limit::Lower) => before.s0 >= after.s0 - tol,
-        Some(Limit::Upper) => before.s0 <= after.s0 + tol,
-        None => true,
+/// `before` ends on a limit and the next arc starts, `s` read from the run's
+/// samples on either side of the contact (with the SoC-dependent co-state
+/// `s` drifts along an arc): at a lower contact charge before it is worth at
+/// least as much as after (`s` does not rise: were it cheaper before,
+/// discharging less before and more after would save fuel and keep the SoC
+/// above the limit), at an upper contact at most as much. Within
+/// [`JUMP_RTOL`] of equal counts as no jump; a missing `s` as a wrong sign.
+fn jump_has_its_sign(before: &PmpArc, run: &SimResult) -> bool {
+    let Some(limit) = before.ends_at else {
+        return true;
+    };
+    let samples = &run.trajectory.samples;
+    let at = |k: usize| samples.get(k).and_then(|s| s.s);
+    let (Some(s_before), Some(s_after)) =
+        (at(before.end_step.wrapping_sub(1)), at(before.end_step))
+    else {
+        return false;
+    };
+    let tol = JUMP_RTOL * s_before.abs().max(s_after.abs());
+    match limit {
+        Limit::Lower => s_before >= s_after - tol,
+        Limit::Upper => s_before <= s_after + tol,
     }
 }
 
@@ -176,8 +189,8 @@ pub(super) fn shoot_arcs<'a>(
             // A boundary arc (the battery held on a limit by the real
             // window's clipping, at a co-state of its own) is not shown to
             // be the constrained optimum's: the path stands, not the claim.
-            let proven = arcs.iter().all(|a| !a.boundary)
-                && arcs.windows(2).all(|w| jump_has_its_sign(&w[0], &w[1]));
+            let proven =
+                arcs.iter().all(|a| !a.boundary) && arcs.iter().all(|a| jump_has_its_sign(a, &run));
             let status = if proven {
                 PmpStatus::Optimal
             } else {
@@ -201,9 +214,9 @@ pub(super) fn shoot_arcs<'a>(
             });
         }
     }
+    // The first shooting's result as it was (its simulations only: a
+    // problem the arcs do not improve reports what it reported before).
     Ok(PmpSolution {
-        iterations: history.len(),
-        history,
         solve_s: real.started.elapsed().as_secs_f64(),
         ..first
     })

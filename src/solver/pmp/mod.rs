@@ -211,8 +211,9 @@ pub struct PmpSolution {
     /// Simulations run.
     pub iterations: usize,
     /// When `SoC_N(s0)` jumps over the target at `s0*`, the run follows the upper
-    /// end's path before this step and the lower end's from it on (see the module
-    /// documentation); both minimise the same Hamiltonian to 1e-6.
+    /// end's path before this step and the lower end's from it on (or, where the
+    /// upper end's phases first leave the SoC window, the other way round: see
+    /// the module documentation); both minimise the same Hamiltonian to 1e-6.
     pub switch_step: Option<usize>,
     /// `SoC_N − SoC_final` of the returned run.
     pub soc_residual: f64,
@@ -472,8 +473,13 @@ pub fn shoot(
     }
     let relaxed_model = arcs::relaxed(model);
     let relaxed = Shooter::new(&relaxed_model, cycle, tables, settings, started);
-    let real = Shooter { ..shooter };
-    arcs::shoot_arcs(&real, &relaxed, start.rebind(&relaxed_model), target, first)
+    arcs::shoot_arcs(
+        &shooter,
+        &relaxed,
+        start.rebind(&relaxed_model),
+        target,
+        first,
+    )
 }
 
 /// What every shooting of one problem shares: the model, its tables, the
