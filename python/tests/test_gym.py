@@ -17,6 +17,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 from ecms_policy import EcmsPolicy, run_episode  # noqa: E402
 
 
+def wall():
+    """A 50 % climb from rest: a car that cannot move on it cannot follow it."""
+    t = np.arange(0.0, 4.0)
+    return emsbench.Cycle.from_arrays(t, np.array([0.0, 1.0, 2.0, 2.0]), grade=np.full(4, 0.5), name="wall")
+
+
 @pytest.mark.parametrize("env_id", ["emsbench/HybridEms-v0", "emsbench/HybridEmsContinuous-v0"])
 def test_check_env_passes(env_id):
     import warnings
@@ -153,9 +159,10 @@ def test_bad_construction_raises():
         gymnasium.make("emsbench/HybridEms-v0", action_type="mixed")
     with pytest.raises(ValueError, match="cycles is empty"):
         gymnasium.make("emsbench/HybridEms-v0", cycles=[])
+    # A 50 % climb from rest: no trace the car could achieve (a trace it can
+    # only fall behind is driven as achieved, with a warning).
     with pytest.raises(ValueError, match="cannot follow"):
-        t = np.arange(0.0, 20.0)
-        gymnasium.make("emsbench/HybridEms-v0", cycle=emsbench.Cycle.from_arrays(t, np.minimum(t * 6, 60)), vehicle="toyota-prius-like")
+        gymnasium.make("emsbench/HybridEms-v0", cycle=wall(), vehicle="toyota-prius-like")
 
 
 def test_ending_early_never_pays():
@@ -178,7 +185,10 @@ def test_a_grid_the_reference_cannot_afford_is_refused_at_construction():
 
 
 def test_every_cycle_of_the_list_is_checked_at_construction():
-    t = np.arange(0.0, 20.0)
-    rocket = emsbench.Cycle.from_arrays(t, np.minimum(t * 6, 60))
     with pytest.raises(ValueError, match="cannot follow"):
+        gymnasium.make("emsbench/HybridEms-v0", cycles=["udds", wall()], vehicle="toyota-prius-like")
+    # 6 m/s² for ten seconds: the Prius falls behind, and says so.
+    t = np.arange(0.0, 20.0)
+    rocket = emsbench.Cycle.from_arrays(t, np.minimum(t * 6, 60), name="rocket")
+    with pytest.warns(UserWarning, match="trace missed on `rocket`"):
         gymnasium.make("emsbench/HybridEms-v0", cycles=["udds", rocket], vehicle="toyota-prius-like")

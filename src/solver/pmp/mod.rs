@@ -67,7 +67,7 @@
 //! ran out `iteration_limit`. A trial that runs out of battery at the lower limit
 //! is the bracket's lower side. A `state_constrained` or `target_missed` result
 //! goes on to the state-constrained shooting, a co-state per arc between the
-//! contacts with the window ([`arcs`]), which may end `optimal`.
+//! contacts with the window (`arcs.rs`), which may end `optimal`.
 //!
 //! **Splice order.** The ends of a jump tie in the Hamiltonian; only the SoC
 //! window tells apart the order of their phases. Where the upper end's phases
@@ -449,7 +449,7 @@ impl EngineStateTable {
 }
 
 /// Finds `s0` (and `λ0`) so that the Hamiltonian policy ends at the SoC target;
-/// where that path rides a SoC limit, the state-constrained shooting ([`arcs`]):
+/// where that path rides a SoC limit, the state-constrained shooting (`arcs.rs`):
 /// a co-state per arc between the contacts.
 pub fn shoot(
     model: &Model,
