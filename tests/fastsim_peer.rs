@@ -55,11 +55,7 @@ fn the_thermal_model_replays_fastsims_engine_temperature() {
     assert_eq!(files.len(), completed, "histories in {dir}");
     println!("| history | steps | max |ΔT| K | max |Δc| | FASTSim T_end K |");
     for f in files {
-        let mut r = csv::Reader::from_path(&f).unwrap();
-        let rows: Vec<Vec<f64>> = r
-            .records()
-            .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
-            .collect();
+        let rows = fastsim_steps(&f.to_string_lossy());
         assert!(rows.len() > 100);
         let mut t = rows[0][4];
         let (mut dt_max, mut dc_max) = (0.0f64, 0.0f64);
@@ -102,6 +98,38 @@ const LHV_J_PER_G: f64 = 43e3;
 /// FASTSim's bundled files by the peer's name.
 fn fastsim_file(car: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("vehicles/fastsim/{car}.yaml"))
+}
+
+/// The `fastsim` import of a bundled file: its text and its model.
+fn fastsim_import(car: &str) -> (String, Model) {
+    let (text, _) = FastsimFile::load(&fastsim_file(car))
+        .unwrap()
+        .import(ImportKind::Fastsim)
+        .unwrap();
+    let model =
+        Model::new(Vehicle::from_config(VehicleConfig::from_toml(&text, car).unwrap()).unwrap());
+    (text, model)
+}
+
+/// A per-step history written by run_fastsim.py (steps-*.csv, history-*.csv),
+/// one row of numbers per sample.
+fn fastsim_steps(path: &str) -> Vec<Vec<f64>> {
+    csv::Reader::from_path(path)
+        .unwrap()
+        .records()
+        .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+/// Equivalence factors for a run against FASTSim: only the final-SoC
+/// correction uses them, and it is not compared.
+fn comparison_factors() -> Option<Factors> {
+    Some(Factors {
+        s_dis: 3.0,
+        s_chg: 3.0,
+        s_sustain: 3.0,
+        derived_for: None,
+    })
 }
 
 /// The battery energy FASTSim did not draw where it delivered less than the
@@ -154,19 +182,10 @@ fn fastsims_controller_on_the_fastsim_import_burns_what_fastsim_burns() {
         }
         let num = |i: usize| f[i].parse::<f64>().unwrap();
         let (fuel_fs, soc0, soc_fs) = (num(4), num(5), num(6));
-        let file = FastsimFile::load(&fastsim_file(car)).unwrap();
-        let (text, _) = file.import(ImportKind::Fastsim).unwrap();
-        let cfg = VehicleConfig::from_toml(&text, car).unwrap();
-        let model = Model::new(Vehicle::from_config(cfg).unwrap());
+        let (text, model) = fastsim_import(car);
         let cycle = emsbench::cycle::builtin(cycle_name).unwrap();
         let opts = SimOptions {
-            // Only the final-SoC correction uses them; it is not compared.
-            factors: Some(Factors {
-                s_dis: 3.0,
-                s_chg: 3.0,
-                s_sustain: 3.0,
-                derived_for: None,
-            }),
+            factors: comparison_factors(),
             soc_init: Some(soc0),
             engine_temp_start_k: (start == "hot").then_some(363.0),
             ..SimOptions::default()
@@ -178,12 +197,7 @@ fn fastsims_controller_on_the_fastsim_import_burns_what_fastsim_burns() {
         let Powertrain::Fastsim(p) = &model.powertrain else {
             unreachable!()
         };
-        let steps: Vec<Vec<f64>> =
-            csv::Reader::from_path(format!("{dir}/steps-{car}-{cycle_name}-{start}.csv"))
-                .unwrap()
-                .records()
-                .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
-                .collect();
+        let steps = fastsim_steps(&format!("{dir}/steps-{car}-{cycle_name}-{start}.csv"));
         let (chem_j, wheel_j, n) =
             undelivered_chemical_j(p, model.vehicle.battery.aux_power_w, &steps);
         let soc_delivered = soc_fs - chem_j / p.battery_energy_j;
@@ -252,13 +266,7 @@ fn the_fastsim_layout_replays_fastsims_fuel_and_battery_step_by_step() {
             continue;
         }
         let (car, cycle_name, start) = (f[0], f[1], f[2]);
-        let (text, _) = FastsimFile::load(&fastsim_file(car))
-            .unwrap()
-            .import(ImportKind::Fastsim)
-            .unwrap();
-        let model = Model::new(
-            Vehicle::from_config(VehicleConfig::from_toml(&text, car).unwrap()).unwrap(),
-        );
+        let (text, model) = fastsim_import(car);
         let Powertrain::Fastsim(p) = &model.powertrain else {
             unreachable!()
         };
@@ -268,12 +276,7 @@ fn the_fastsim_layout_replays_fastsims_fuel_and_battery_step_by_step() {
         } else {
             (REPLAY_REL_TOL, 1e-6)
         };
-        let steps: Vec<Vec<f64>> =
-            csv::Reader::from_path(format!("{dir}/steps-{car}-{cycle_name}-{start}.csv"))
-                .unwrap()
-                .records()
-                .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
-                .collect();
+        let steps = fastsim_steps(&format!("{dir}/steps-{car}-{cycle_name}-{start}.csv"));
         let (mut d_fuel, mut d_chem) = (0.0f64, 0.0f64);
         let mut soc = steps[0][1];
         for k in 1..steps.len() {
@@ -351,24 +354,14 @@ fn fastsims_own_controller_empties_the_prius_battery_on_us06_too() {
         "FASTSim did not finish US06 with Allow: {row:?}"
     );
     let soc0: f64 = row[5].parse().unwrap();
-    let (text, _) = FastsimFile::load(&fastsim_file(car))
-        .unwrap()
-        .import(ImportKind::Fastsim)
-        .unwrap();
-    let model =
-        Model::new(Vehicle::from_config(VehicleConfig::from_toml(&text, car).unwrap()).unwrap());
+    let (_, model) = fastsim_import(car);
     let Powertrain::Fastsim(p) = &model.powertrain else {
         unreachable!()
     };
     let target = emsbench::cycle::builtin("us06").unwrap();
     let cycle = model.follow(&target).unwrap();
     let opts = SimOptions {
-        factors: Some(Factors {
-            s_dis: 3.0,
-            s_chg: 3.0,
-            s_sustain: 3.0,
-            derived_for: None,
-        }),
+        factors: comparison_factors(),
         soc_init: Some(soc0),
         ..SimOptions::default()
     };
@@ -379,12 +372,7 @@ fn fastsims_own_controller_empties_the_prius_battery_on_us06_too() {
     assert!(soc - p.soc_min < EMPTY_SOC_TOL, "{err}");
     assert!(err.to_string().contains("battery empty"), "{err}");
 
-    let steps: Vec<Vec<f64>> =
-        csv::Reader::from_path(format!("{dir}/steps-{car}-us06-cold-allow.csv"))
-            .unwrap()
-            .records()
-            .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
-            .collect();
+    let steps = fastsim_steps(&format!("{dir}/steps-{car}-us06-cold-allow.csv"));
     assert_eq!(steps.len(), target.speed_mps().len());
     let empty = |k: usize| steps[k][1] - p.soc_min < EMPTY_SOC_TOL;
     let behind_when_empty: Vec<f64> = (0..steps.len())

@@ -7,10 +7,10 @@
 use emsbench::cycle::{self, parse_csv, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::SimOptions;
-use emsbench::solver::{
-    shoot_pmp, solve_certified, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
-};
+use emsbench::solver::{shoot_pmp, PmpSettings, PmpStatus};
 use emsbench::vehicle::{Vehicle, VehicleConfig};
+
+mod reference;
 
 /// The DP's SoC spacing here: the command line's default.
 const STEP: f64 = 0.001;
@@ -96,20 +96,8 @@ struct Outcome {
 
 fn compare(model: &Model, c: &DriveCycle, label: &str) -> Outcome {
     let tables = model.tables(c).unwrap();
-    let p = Problem::from_tables(model, c, &tables, STEP);
-    let dp = solve_certified(
-        &p,
-        &DpSettings {
-            soc_step: STEP,
-            ..DpSettings::default()
-        },
-        None,
-        &|_| {},
-    )
-    .unwrap();
-    assert_eq!(dp.status, DpStatus::Optimal, "{label}");
-    let lower_g = dp.certificate.as_ref().and_then(|c| c.lower_bound_g());
-    let lower_g = lower_g.unwrap_or_else(|| panic!("{label}: no lower bound"));
+    let dp = reference::certified_dp(model, c, &tables, STEP, label);
+    let lower_g = reference::lower_bound_g(&dp, label);
     let pmp = shoot_pmp(
         model,
         c,

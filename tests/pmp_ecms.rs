@@ -6,11 +6,12 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::{simulate_tables, SimOptions};
 use emsbench::solver::{
-    shoot_pmp, solve_certified, solve_dp, DpSettings, DpStatus, PmpPolicy, PmpSettings, PmpStatus,
-    Problem,
+    shoot_pmp, solve_dp, DpSettings, PmpPolicy, PmpSettings, PmpStatus, Problem,
 };
 use emsbench::strategy::{build, Ecms, EcmsMode, EcmsSettings, StrategySettings};
 use emsbench::vehicle::{Vehicle, VehicleConfig};
+
+mod reference;
 use rayon::prelude::*;
 
 /// DP grid of these tests (coarser than the default to keep CI short).
@@ -34,20 +35,8 @@ struct TripResult {
 fn evaluate(model: &Model, name: &'static str) -> TripResult {
     let c = cycle::builtin(name).unwrap();
     let tables = model.tables(&c).unwrap();
-    let p = Problem::from_tables(model, &c, &tables, STEP);
-    let dp = solve_certified(
-        &p,
-        &DpSettings {
-            soc_step: STEP,
-            ..DpSettings::default()
-        },
-        None,
-        &|_| {},
-    )
-    .unwrap();
-    assert_eq!(dp.status, DpStatus::Optimal, "{name}");
-    let lower = dp.certificate.as_ref().and_then(|c| c.lower_bound_g());
-    let lower = lower.unwrap_or_else(|| panic!("{name}: no lower bound"));
+    let dp = reference::certified_dp(model, &c, &tables, STEP, name);
+    let lower = reference::lower_bound_g(&dp, name);
     let opts = SimOptions::default();
     let pmp = shoot_pmp(model, &c, &tables, &PmpSettings::default(), &opts).unwrap();
     assert_eq!(pmp.status, PmpStatus::Optimal, "{name}");

@@ -9,8 +9,10 @@
 use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::SimOptions;
-use emsbench::solver::{shoot_pmp, solve_certified, DpSettings, DpStatus, PmpSettings, Problem};
+use emsbench::solver::{shoot_pmp, PmpSettings};
 use emsbench::vehicle::{library, Vehicle};
+
+mod reference;
 
 /// The DP's SoC spacing: the command line's default.
 const STEP: f64 = 0.001;
@@ -61,23 +63,8 @@ struct Row {
 
 fn solve(model: &Model, c: &DriveCycle, label: String) -> Row {
     let tables = model.tables(c).unwrap();
-    let p = Problem::from_tables(model, c, &tables, STEP);
-    let dp = solve_certified(
-        &p,
-        &DpSettings {
-            soc_step: STEP,
-            ..DpSettings::default()
-        },
-        None,
-        &|_| {},
-    )
-    .unwrap();
-    assert_eq!(dp.status, DpStatus::Optimal, "{label}");
-    let lower_g = dp
-        .certificate
-        .as_ref()
-        .and_then(|c| c.lower_bound_g())
-        .unwrap_or_else(|| panic!("{label}: no lower bound"));
+    let dp = reference::certified_dp(model, c, &tables, STEP, &label);
+    let lower_g = reference::lower_bound_g(&dp, &label);
     let pmp = shoot_pmp(
         model,
         c,

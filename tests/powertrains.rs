@@ -6,6 +6,7 @@
 //! schedule; bad vehicle files are refused with file, line and field.
 
 mod common;
+mod reference;
 
 use common::fails_with;
 use emsbench::analysis::{vehicle_factors, FactorSource};
@@ -13,7 +14,7 @@ use emsbench::cycle::{self, DriveCycle};
 use emsbench::model::Model;
 use emsbench::sim::{simulate_tables, SimOptions};
 use emsbench::solver::{
-    shoot_pmp, solve_certified, solve_dp, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
+    shoot_pmp, solve_dp, DpSettings, DpStatus, PmpSettings, PmpStatus, Problem,
 };
 use emsbench::strategy::{self, StrategySettings};
 use emsbench::vehicle::{library, Vehicle, VehicleConfig};
@@ -108,18 +109,7 @@ struct Row {
 fn score(v: &Vehicle, c: &DriveCycle, label: &str) -> Row {
     let model = Model::new(v.clone());
     let tables = model.tables(c).unwrap();
-    let p = Problem::from_tables(&model, c, &tables, STEP);
-    let dp = solve_certified(
-        &p,
-        &DpSettings {
-            soc_step: STEP,
-            ..DpSettings::default()
-        },
-        None,
-        &|_| {},
-    )
-    .unwrap();
-    assert_eq!(dp.status, DpStatus::Optimal, "{label}");
+    let dp = reference::certified_dp(&model, c, &tables, STEP, label);
     let settings = StrategySettings::default();
     let strategies = ["rule-cdcs", "ecms-blended", "ecms-cdcs", "aecms"]
         .iter()

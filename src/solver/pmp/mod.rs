@@ -534,10 +534,7 @@ impl<'a> Shooter<'a> {
         to: usize,
         policy: &mut PmpPolicy,
     ) -> Result<SimResult, SimError> {
-        let mut e = start.clone();
-        policy.reset(e.trip());
-        crate::sim::drive_tables(&mut e, self.tables, policy, to)?;
-        Ok(e.finish("pmp", self.started))
+        Ok(self.advance(start, to, policy)?.finish("pmp", self.started))
     }
 
     /// `policy` driven from `start` to step `to`, not finished (the start of
